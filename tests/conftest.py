@@ -1,0 +1,44 @@
+"""Shared fixtures. Real files come from GAITLAB_SHARED_DATA (read in place, never copied);
+a relative value is taken relative to the repository root, not the working directory."""
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def shared_data() -> Path | None:
+    v = os.environ.get("GAITLAB_SHARED_DATA")
+    if not v:
+        return None
+    p = Path(v)
+    if not p.is_absolute():
+        p = (REPO / p).resolve()
+    return p if p.is_dir() else None
+
+
+@pytest.fixture(scope="session")
+def data() -> Path:
+    p = shared_data()
+    if p is None:
+        pytest.skip("real files not available: set GAITLAB_SHARED_DATA to the shared data folder "
+                    "(.ci/run sets it to ../shared/data)")
+    return p
+
+
+@pytest.fixture(scope="session")
+def demo_trial():
+    """A noise-free synthetic walk over a type-2 and a type-4 plate, and its plate truth."""
+    from gaitlab.synth import demo_walk
+    return demo_walk(seed=3, noise_m=0.0, plate_noise_n=0.0)
+
+
+@pytest.fixture(scope="session")
+def demo_c3d(tmp_path_factory, demo_trial):
+    from gaitlab.io.c3d import write_c3d
+    path = tmp_path_factory.mktemp("c3d") / "walk.c3d"
+    write_c3d(demo_trial[0], path)
+    return path
