@@ -1,0 +1,221 @@
+"""Pressure films: Tekscan F-Scan ASCII exports (.asf) and a plain NPZ grid for other vendors.
+
+Tekscan ASCII layout: ``KEY value`` header lines (ROWS, COLS, ROW_SPACING ``5.08 mm``,
+COL_SPACING, SECONDS_PER_FRAME, UNITS ``KPa``, START_FRAME, END_FRAME, ...), then
+``ASCII_DATA @@``, then per frame a ``Frame N`` line and ROWS lines of COLS comma-separated
+values, ``B`` marking cells outside the insole; ``@@`` closes the data.
+
+NPZ layout (one file per film): ``values`` (n_frames, rows, cols) in Pa, ``pitch`` (2,) m,
+``rate`` Hz; optional ``mask`` (rows, cols) bool, ``side`` str, ``start_time`` s.
+"""
+from __future__ import annotations
+
+import os
+import re
+from pathlib import Path
+
+import numpy as np
+
+from .. import units
+from ..errors import InputError, PressureFileError
+from ..trial import PressureFrames
+
+__all__ = ["read_pressure", "read_asf", "write_asf", "read_npz", "write_npz"]
+
+_QTY = re.compile(r"^\s*([-+0-9.eE]+)\s*([A-Za-z0-9/²]*)")
+
+
+def read_pressure(path: str | os.PathLike, *, side: str = "") -> PressureFrames:
+    """Read a pressure film, choosing the format by extension (.asf or .npz).
+
+    Parameters
+    ----------
+    path : path-like
+    side : {"left", "right", ""}
+        Which foot the film is under (a session file says; an NPZ may store it).
+    """
+    path = Path(path)
+    ext = path.suffix.lower()
+    if ext == ".asf":
+        return read_asf(path, side=side)
+    if ext == ".npz":
+        return read_npz(path, side=side)
+    raise PressureFileError(f"unknown pressure format {ext!r}: expected .asf (Tekscan ASCII) or "
+                            ".npz (gaitlab grid)", file=str(path))
+
+
+def _quantity(text: str, expect: str, path: Path, key: str) -> float:
+    m = _QTY.match(text)
+    if not m:
+        raise PressureFileError(f"{key} {text!r} is not a number with a unit", file=str(path))
+    value, unit = float(m.group(1)), m.group(2)
+    try:
+        return value * (units.factor(unit, expect) if unit else 1.0)
+    except (KeyError, ValueError) as exc:
+        raise PressureFileError(f"{key}: {exc}", file=str(path)) from None
+
+
+def read_asf(path: str | os.PathLike, *, side: str = "") -> PressureFrames:
+    """Read a Tekscan ASCII export (.asf) into :class:`~gaitlab.trial.PressureFrames`.
+
+    Pressures are converted from the file's UNITS to Pa; the pitch comes from ROW_SPACING and
+    COL_SPACING, the rate from SECONDS_PER_FRAME; cells marked ``B`` in the first frame are
+    outside the sensor (``mask`` False, value 0).
+
+    Raises
+    ------
+    PressureFileError
+        A missing header key, a frame of the wrong size, a value that is not a number, or
+        frame numbers out of sequence; the message names the file and the frame.
+    """
+    path = Path(path)
+    if not path.exists():
+        raise InputError("no such file", file=str(path))
+    text = path.read_text(errors="replace")
+    head, sep, body = text.partition("ASCII_DATA")
+    if not sep:
+        raise PressureFileError("no ASCII_DATA section: not a Tekscan ASCII export", file=str(path))
+    header: dict[str, str] = {}
+    for line in head.splitlines():
+        parts = line.strip().split(None, 1)
+        if parts and parts[0].isupper():
+            header[parts[0]] = parts[1].strip() if len(parts) > 1 else ""
+    for key in ("ROWS", "COLS", "ROW_SPACING", "COL_SPACING", "SECONDS_PER_FRAME"):
+        if key not in header:
+            raise PressureFileError(f"header has no {key}", file=str(path))
+    rows, cols = int(header["ROWS"]), int(header["COLS"])
+    pitch = (_quantity(header["ROW_SPACING"], "length", path, "ROW_SPACING"),
+             _quantity(header["COL_SPACING"], "length", path, "COL_SPACING"))
+    spf = float(header["SECONDS_PER_FRAME"])
+    if spf <= 0:
+        raise PressureFileError(f"SECONDS_PER_FRAME is {spf}", file=str(path))
+    unit = header.get("UNITS", "kPa")
+    try:
+        scale = units.factor(unit, "pressure")
+    except (KeyError, ValueError) as exc:
+        raise PressureFileError(f"UNITS: {exc}", file=str(path)) from None
+
+    body = body.split("@@", 2)
+    data = body[1] if len(body) >= 2 else body[0]
+    blocks = re.split(r"^\s*Frame\s+(\d+)\s*$", data, flags=re.M)
+    numbers = [int(b) for b in blocks[1::2]]
+    chunks = blocks[2::2]
+    if not chunks:
+        raise PressureFileError("no frames after ASCII_DATA", file=str(path))
+    if numbers != list(range(numbers[0], numbers[0] + len(numbers))):
+        bad = next(n for i, n in enumerate(numbers) if n != numbers[0] + i)
+        raise PressureFileError(f"frame numbers out of sequence at Frame {bad}", file=str(path))
+    cells = []
+    for num, chunk in zip(numbers, chunks):
+        lines = [ln for ln in chunk.strip().splitlines() if ln.strip()]
+        if len(lines) != rows or any(ln.count(",") != cols - 1 for ln in lines):
+            raise PressureFileError(f"Frame {num} is not {rows} rows of {cols} values", file=str(path))
+        cells.append(",".join(lines))
+    tokens = np.array(",".join(cells).split(","))
+    outside = np.char.strip(tokens) == "B"
+    tokens[outside] = "0"
+    try:
+        values = tokens.astype(np.float32).reshape(len(chunks), rows, cols)
+    except ValueError:
+        bad = next(i for i, t in enumerate(tokens) if not _is_number(t))
+        raise PressureFileError(f"Frame {numbers[bad // (rows * cols)]}: value {tokens[bad]!r} is "
+                                "not a number", file=str(path)) from None
+    outside = outside.reshape(len(chunks), rows, cols)
+    mask = ~outside[0]
+    values *= np.float32(scale)
+    first = int(header.get("START_FRAME", numbers[0]) or numbers[0])
+    return PressureFrames(values=values, pitch=np.array(pitch), rate=1.0 / spf, side=side,
+                          mask=mask, start_time=(first - 1) * spf, source=str(path))
+
+
+def _is_number(t: str) -> bool:
+    try:
+        float(t)
+        return True
+    except ValueError:
+        return False
+
+
+def write_asf(frames: PressureFrames, path: str | os.PathLike, *, unit: str = "KPa",
+              comment: str = "") -> Path:
+    """Write a film as a Tekscan ASCII export that :func:`read_asf` (and Tekscan tools) read.
+
+    Values are written with 4 decimals in ``unit``; cells outside ``mask`` as ``B``.
+    """
+    path = Path(path)
+    n, rows, cols = frames.values.shape
+    v = frames.values / np.float32(units.factor(unit, "pressure"))
+    spf = 1.0 / frames.rate
+    first = int(round(frames.start_time / spf)) + 1
+    lines = ["DATA_TYPE MOVIE", "VERSION gaitlab", "SENSOR_TYPE FSCAN", f"ROWS {rows}", f"COLS {cols}",
+             f"ROW_SPACING {frames.pitch[0] * 1e3:.4f} mm", f"COL_SPACING {frames.pitch[1] * 1e3:.4f} mm",
+             f"SENSEL_AREA {frames.sensel_area * 1e6:.4f} mm2", f"SECONDS_PER_FRAME {spf:.9g}",
+             "COMMENTS:", comment, f"START_FRAME {first}", f"END_FRAME {first + n - 1}",
+             f"UNITS {unit}", "ASCII_DATA @@", ""]
+    txt = np.char.mod("%.4f", v.reshape(n, rows * cols))
+    txt = np.where(frames.mask.reshape(-1)[None, :], txt, "B").reshape(n, rows, cols)
+    out = ["\n".join(lines)]
+    for i in range(n):
+        out.append(f"Frame {first + i}\n" + "\n".join(",".join(r) for r in txt[i]) + "\n")
+    out.append("@@\n")
+    _atomic_write(path, "\n".join(out))
+    return path
+
+
+def read_npz(path: str | os.PathLike, *, side: str = "") -> PressureFrames:
+    """Read a gaitlab NPZ pressure grid (see the module docstring for its keys)."""
+    path = Path(path)
+    if not path.exists():
+        raise InputError("no such file", file=str(path))
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            missing = [k for k in ("values", "pitch", "rate") if k not in z]
+            if missing:
+                raise PressureFileError(f"NPZ grid lacks {', '.join(missing)}", file=str(path))
+            stored_side = str(z["side"]) if "side" in z else ""
+            return PressureFrames(values=z["values"], pitch=z["pitch"], rate=float(z["rate"]),
+                                  side=side or stored_side, mask=z["mask"] if "mask" in z else None,
+                                  start_time=float(z["start_time"]) if "start_time" in z else 0.0,
+                                  source=str(path))
+    except (ValueError, OSError) as exc:
+        raise PressureFileError(f"not a readable NPZ grid ({exc})", file=str(path)) from None
+
+
+def write_npz(frames: PressureFrames, path: str | os.PathLike) -> Path:
+    """Write a film as a gaitlab NPZ grid."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}.npz")
+    np.savez_compressed(tmp, values=frames.values, pitch=frames.pitch, rate=frames.rate,
+                        mask=frames.mask, side=frames.side, start_time=frames.start_time)
+    os.replace(tmp, path)
+    return path
+
+
+def _atomic_write(path: Path, text: str) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
+    tmp.write_text(text)
+    os.replace(tmp, path)
+
+
+def inspect_pressure(path: str | os.PathLike) -> dict:
+    """What a pressure file holds, as a JSON-ready dict; never raises for a bad file."""
+    path = Path(path)
+    try:
+        f = read_pressure(path)
+    except InputError as exc:
+        return {"file": str(path), "problems": [{"code": "unreadable", "severity": "error",
+                                                 "message": exc.message}]}
+    total = f.total_force()
+    problems = []
+    sat = float(f.values.max(initial=0.0))
+    if not np.any(f.values > 0):
+        problems.append({"code": "film_empty", "severity": "warning",
+                         "message": "no sensel is ever loaded"})
+    return {"file": str(path), "format": path.suffix.lower().lstrip("."),
+            "frames": f.n_frames, "rows": f.shape[0], "cols": f.shape[1],
+            "pitch_m": [float(x) for x in f.pitch], "rate": f.rate, "duration": f.n_frames / f.rate,
+            "sensels_inside": int(f.mask.sum()), "peak_pressure_pa": sat,
+            "peak_total_force_n": float(total.max(initial=0.0)),
+            "frames_loaded": int((total > 0).sum()), "side": f.side, "problems": problems}
