@@ -39,6 +39,19 @@ def test_plates_recover_known_wrench(demo_c3d, demo_trial):
     assert not [p for p in trial.problems if p.severity == "error"]
 
 
+def test_written_plates_read_by_ezc3d(demo_c3d):
+    """Interoperability: ezc3d's own plate helper reads the file gaitlab wrote (INT parameters,
+    C3D corner order) and, without the baseline, agrees with gaitlab within 0.5 N and 1 mm."""
+    import ezc3d
+    c = ezc3d.c3d(str(demo_c3d), extract_forceplat_data=True)
+    t = read_trial(demo_c3d, zero_baseline=False)
+    for fp in t.force_plates:
+        pf = c["data"]["platform"][fp.index]
+        sel = fp.force[:, 2] > 100
+        assert np.abs(fp.force[sel] - pf["force"].T[sel]).max() < 0.5
+        assert np.abs(fp.cop[sel] - pf["center_of_pressure"].T[sel] * 1e-3).max() < 1e-3
+
+
 def test_round_trip_reads_back_equal(demo_c3d, tmp_path):
     a = read_trial(demo_c3d)
     path = write_c3d(a, tmp_path / "again.c3d")

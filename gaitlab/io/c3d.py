@@ -31,6 +31,7 @@ from .. import units
 from ..errors import C3DError, InputError, Problem
 from ..forceplates import N_CHANNELS, SUPPORTED_TYPES, channels_to_wrench, plate_axes, surface_wrench
 from ..frames import Transform, axis_name, axis_vector
+from ..signal import gap_lengths
 from ..trial import Analogs, Events, ForcePlate, Markers, ModelOutput, Subject, Trial
 
 __all__ = ["read_trial", "inspect_c3d", "write_c3d"]
@@ -595,15 +596,11 @@ def _post_checks(trial: Trial, problems: list[Problem]) -> None:
     if pos.size:
         gap = np.isnan(pos[..., 0])
         limit = max(int(round(_GAP_WARN_S * trial.markers.rate)), 1)
-        long_gaps, never = [], []
-        for j, lab in enumerate(trial.markers.labels):
-            g = gap[:, j]
-            if g.all():
-                never.append(lab)
-                continue
-            run = _longest_run(g)
-            if run > limit:
-                long_gaps.append(f"{lab} ({run / trial.markers.rate:.2f} s)")
+        runs = gap_lengths(gap)
+        never_seen = gap.all(axis=0)
+        never = [lab for lab, nv in zip(trial.markers.labels, never_seen) if nv]
+        long_gaps = [f"{lab} ({r / trial.markers.rate:.2f} s)"
+                     for lab, r, nv in zip(trial.markers.labels, runs, never_seen) if not nv and r > limit]
         if long_gaps:
             problems.append(Problem("marker_gaps", "warning",
                                     f"{len(long_gaps)} marker(s) have gaps longer than {_GAP_WARN_S} s: "
@@ -615,15 +612,6 @@ def _post_checks(trial: Trial, problems: list[Problem]) -> None:
         problems.append(Problem("missing_body_mass", "warning" if trial.force_plates else "info",
                                 "no body mass in the file: give it in session.toml or with --mass "
                                 "(else it is estimated from the plates and reported so)"))
-
-
-def _longest_run(mask: np.ndarray) -> int:
-    """Length of the longest run of True in a 1-D boolean array (vectorised)."""
-    if not mask.any():
-        return 0
-    d = np.diff(np.concatenate([[0], mask.astype(np.int8), [0]]))
-    starts, ends = np.flatnonzero(d == 1), np.flatnonzero(d == -1)
-    return int((ends - starts).max())
 
 
 def _build(path, *, name, kind, vertical, forward, threshold, zero_baseline=True) -> Trial:
@@ -737,6 +725,16 @@ def inspect_c3d(path: str | os.PathLike, *, plate_threshold: float = 20.0) -> di
 # --------------------------------------------------------------------------------------------
 # writing
 
+def _add_int_param(c, group: str, name: str, value) -> None:
+    """Write an INT parameter (ezc3d's add_parameter stores integer lists as floats, which
+    other readers, ezc3d's own plate helper among them, refuse for USED, TYPE, CHANNEL, ZERO)."""
+    from ezc3d import ezc3d as swig
+    a = np.atleast_1d(np.asarray(value, dtype=int))
+    p = swig.Parameter(name, "")
+    p.set(swig.VecInt([int(x) for x in a.ravel(order="F")]), list(a.shape))
+    c["parameters"].add_parameter(group, p)
+
+
 def _ascii_unit(u: str) -> str:
     return u.replace("·", "").replace("²", "2")
 
@@ -825,12 +823,12 @@ def write_c3d(trial: Trial, path: str | os.PathLike, *, point_unit: str = "mm") 
             chan[:len(fp.channels), j] = np.asarray(fp.channels) + 1
             corners[:, :, j] = (cap.apply(fp.corners) * f).T
             origin[:, j] = fp.origin * f
-        c.add_parameter("FORCE_PLATFORM", "USED", [len(fps)])
-        c.add_parameter("FORCE_PLATFORM", "TYPE", [fp.plate_type for fp in fps])
-        c.add_parameter("FORCE_PLATFORM", "ZERO", list(fps[0].zero))
+        _add_int_param(c, "FORCE_PLATFORM", "USED", [len(fps)])
+        _add_int_param(c, "FORCE_PLATFORM", "TYPE", [fp.plate_type for fp in fps])
+        _add_int_param(c, "FORCE_PLATFORM", "ZERO", list(fps[0].zero))
         c.add_parameter("FORCE_PLATFORM", "CORNERS", corners)
         c.add_parameter("FORCE_PLATFORM", "ORIGIN", origin)
-        c.add_parameter("FORCE_PLATFORM", "CHANNEL", chan.astype(float))
+        _add_int_param(c, "FORCE_PLATFORM", "CHANNEL", chan)
         if any(fp.cal_matrix is not None for fp in fps):
             cal = np.zeros((6, 6, len(fps)))
             for j, fp in enumerate(fps):
@@ -845,7 +843,7 @@ def write_c3d(trial: Trial, path: str | os.PathLike, *, point_unit: str = "mm") 
             c.add_event([0.0, float(t)], context=ctx[s], label=lab_of.get(k, lb or "Event"))
     s = trial.subject
     c.add_parameter("SUBJECTS", "NAMES", [s.id or ""])
-    c.add_parameter("SUBJECTS", "USED", [1])
+    _add_int_param(c, "SUBJECTS", "USED", [1])
     if s.mass is not None:
         c.add_parameter("PROCESSING", "Bodymass", [float(s.mass)])
     if s.height is not None:

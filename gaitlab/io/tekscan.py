@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import os
 import re
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -97,35 +98,63 @@ def read_asf(path: str | os.PathLike, *, side: str = "") -> PressureFrames:
 
     body = body.split("@@", 2)
     data = body[1] if len(body) >= 2 else body[0]
-    blocks = re.split(r"^\s*Frame\s+(\d+)\s*$", data, flags=re.M)
-    numbers = [int(b) for b in blocks[1::2]]
-    chunks = blocks[2::2]
-    if not chunks:
+    # Regular layout: "Frame", N, then `rows` comma-joined rows (no spaces inside a row).
+    toks = data.split()
+    step = rows + 2
+    n_frames = len(toks) // step
+    numbers = [int(t) if t.isdigit() else -1 for t in toks[1::step]]
+    if not toks or toks[0] != "Frame":
         raise PressureFileError("no frames after ASCII_DATA", file=str(path))
-    if numbers != list(range(numbers[0], numbers[0] + len(numbers))):
+    regular = (len(toks) == n_frames * step and toks[0::step].count("Frame") == n_frames
+               and "Frame" not in (t for k in range(n_frames) for t in toks[k * step + 2:(k + 1) * step]))
+    if not regular:
+        numbers = [int(n) for n in _FRAME.findall(data)]
+        _locate_bad_frame(data, numbers, rows, cols, path)
+    if numbers != list(range(numbers[0], numbers[0] + n_frames)):
         bad = next(n for i, n in enumerate(numbers) if n != numbers[0] + i)
         raise PressureFileError(f"frame numbers out of sequence at Frame {bad}", file=str(path))
-    cells = []
-    for num, chunk in zip(numbers, chunks):
-        lines = [ln for ln in chunk.strip().splitlines() if ln.strip()]
-        if len(lines) != rows or any(ln.count(",") != cols - 1 for ln in lines):
-            raise PressureFileError(f"Frame {num} is not {rows} rows of {cols} values", file=str(path))
-        cells.append(",".join(lines))
-    tokens = np.array(",".join(cells).split(","))
-    outside = np.char.strip(tokens) == "B"
-    tokens[outside] = "0"
-    try:
-        values = tokens.astype(np.float32).reshape(len(chunks), rows, cols)
-    except ValueError:
-        bad = next(i for i, t in enumerate(tokens) if not _is_number(t))
-        raise PressureFileError(f"Frame {numbers[bad // (rows * cols)]}: value {tokens[bad]!r} is "
-                                "not a number", file=str(path)) from None
-    outside = outside.reshape(len(chunks), rows, cols)
+    lines = [t for k in range(n_frames) for t in toks[k * step + 2:(k + 1) * step]]
+    if any(ln.count(",") != cols - 1 for ln in lines):
+        _locate_bad_frame(data, numbers, rows, cols, path)
+    # 'B' (outside the sensor) parses as NaN, which marks it; the file holds no NaN of its own
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", DeprecationWarning)   # fromstring warns on bad tokens
+        try:
+            values = np.fromstring(",".join(lines).replace("B", "nan"), dtype=np.float32, sep=",")
+        except DeprecationWarning:
+            values = np.zeros(0, np.float32)
+    if values.size != n_frames * rows * cols:
+        _locate_bad_value(lines, numbers, rows, path)
+    values = values.reshape(n_frames, rows, cols)
+    outside = np.isnan(values)
+    values[outside] = 0.0
     mask = ~outside[0]
     values *= np.float32(scale)
     first = int(header.get("START_FRAME", numbers[0]) or numbers[0])
     return PressureFrames(values=values, pitch=np.array(pitch), rate=1.0 / spf, side=side,
                           mask=mask, start_time=(first - 1) * spf, source=str(path))
+
+
+_FRAME = re.compile(r"^\s*Frame\s+(\d+)\s*$", re.M)
+
+
+def _locate_bad_frame(data: str, numbers: list[int], rows: int, cols: int, path: Path):
+    """Slow path, only for a malformed file: name the first frame of the wrong size."""
+    chunks = _FRAME.split(data)[2::2]
+    for num, chunk in zip(numbers, chunks):
+        lines = [ln for ln in chunk.split() if ln]
+        if len(lines) != rows or any(ln.count(",") != cols - 1 for ln in lines):
+            raise PressureFileError(f"Frame {num} is not {rows} rows of {cols} values", file=str(path))
+    raise PressureFileError(f"the data are not {len(numbers)} frames of {rows} × {cols}", file=str(path))
+
+
+def _locate_bad_value(lines: list[str], numbers: list[int], rows: int, path: Path):
+    for i, ln in enumerate(lines):
+        for tok in ln.split(","):
+            if tok.strip() != "B" and not _is_number(tok):
+                raise PressureFileError(f"Frame {numbers[i // rows]}: value {tok!r} is not a number",
+                                        file=str(path))
+    raise PressureFileError("unreadable values in the data section", file=str(path))
 
 
 def _is_number(t: str) -> bool:

@@ -1,0 +1,85 @@
+"""gaitlab's performance harness. Run with `make bench`; results go to benchmarks/results/.
+
+Each case is timed as the median of several repeats on the machine it runs on; the figures are
+recorded with the machine's core count so that notes can compare like with like. Timings are
+never asserted in tests.
+"""
+from __future__ import annotations
+
+import json
+import os
+import platform
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+
+
+def _median_time(fn, repeats=5):
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    return statistics.median(times)
+
+
+def bench_read(tmp: Path) -> dict:
+    """Reading a 60 s trial (200 Hz markers, 2000 Hz analogs, two plates) vs ezc3d's raw read."""
+    import ezc3d
+    from gaitlab.io.c3d import read_trial, write_c3d
+    from gaitlab.synth import demo_walk
+    trial, _ = demo_walk(duration=60.0, point_rate=200.0, analog_rate=2000.0)
+    path = write_c3d(trial, tmp / "long.c3d")
+    raw = _median_time(lambda: ezc3d.c3d(str(path)))
+    ours = _median_time(lambda: read_trial(path))
+    plates = _median_time(lambda: ezc3d.c3d(str(path), extract_forceplat_data=True), repeats=3)
+    return {"case": "read_trial 60 s, 200/2000 Hz, 7 markers, 2 plates",
+            "file_mb": round(path.stat().st_size / 2**20, 2),
+            "ezc3d_raw_read_s": round(raw, 4), "gaitlab_read_trial_s": round(ours, 4),
+            "ezc3d_with_its_plate_extraction_s": round(plates, 4)}
+
+
+def bench_inspect(tmp: Path) -> dict:
+    """Wall time of `gaitlab inspect FILE` as a user runs it (a new process)."""
+    from gaitlab.io.c3d import write_c3d
+    from gaitlab.synth import demo_walk
+    trial, _ = demo_walk(duration=10.0)
+    path = write_c3d(trial, tmp / "short.c3d")
+    cmd = [sys.executable, "-m", "gaitlab.cli", "inspect", str(path)]
+    wall = _median_time(lambda: subprocess.run(cmd, capture_output=True, check=True), repeats=5)
+    bare = _median_time(lambda: subprocess.run([sys.executable, "-c", "pass"], check=True), repeats=5)
+    return {"case": "gaitlab inspect (10 s trial), new process", "wall_s": round(wall, 3),
+            "python_startup_s": round(bare, 3)}
+
+
+def bench_pressure(tmp: Path) -> dict:
+    import numpy as np
+    from gaitlab.io.tekscan import read_asf, write_asf
+    from gaitlab.trial import PressureFrames
+    rng = np.random.default_rng(0)
+    film = PressureFrames(rng.uniform(0, 3e5, (6000, 60, 21)).astype(np.float32), pitch=0.00508,
+                          rate=100.0)
+    path = write_asf(film, tmp / "film.asf")
+    return {"case": "read_asf 60 s film at 100 Hz, 60 x 21", "file_mb": round(path.stat().st_size / 2**20, 1),
+            "read_s": round(_median_time(lambda: read_asf(path), repeats=3), 3)}
+
+
+def main() -> None:
+    with tempfile.TemporaryDirectory() as d:
+        tmp = Path(d)
+        results = {"machine": {"cpus": os.cpu_count(), "python": platform.python_version(),
+                               "platform": platform.platform()},
+                   "when": time.strftime("%Y-%m-%dT%H:%M:%S"),
+                   "cases": [bench_read(tmp), bench_inspect(tmp), bench_pressure(tmp)]}
+    out = HERE / "results" / "foundation.json"
+    out.write_text(json.dumps(results, indent=2) + "\n")
+    print(json.dumps(results, indent=2))
+
+
+if __name__ == "__main__":
+    main()

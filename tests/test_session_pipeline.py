@@ -1,0 +1,127 @@
+import csv
+import json
+import shutil
+
+import numpy as np
+import pytest
+
+from gaitlab.errors import ConfigError, SessionError
+from gaitlab.io.session import read_session, safe_name
+from gaitlab.pipeline import load_pipeline, run
+from gaitlab.signal import gap_lengths
+from gaitlab.synth import write_demo_session
+
+
+@pytest.fixture
+def session(tmp_path):
+    return write_demo_session(tmp_path / "sess", seed=5)
+
+
+def test_session_reads(session):
+    s = read_session(session)
+    assert s.subject.id == "SYN01" and s.subject.mass == 70.0 and s.id == "demo"
+    assert [t.name for t in s.trials] == ["walk01", "walk02"]
+
+
+def test_misspelt_session_key_suggests(session):
+    p = session / "session.toml"
+    p.write_text(p.read_text().replace("mass_kg", "mass_kgs"))
+    with pytest.raises(SessionError, match=r"unknown key 'mass_kgs' in \[subject\]; did you mean 'mass_kg'"):
+        read_session(session)
+
+
+def test_session_missing_file_and_bad_kind(session):
+    p = session / "session.toml"
+    text = p.read_text()
+    p.write_text(text.replace('file = "walk02.c3d"', 'file = "nope.c3d"'))
+    with pytest.raises(SessionError, match="nope.c3d"):
+        read_session(session)
+    p.write_text(text.replace('kind = "walk"', 'kind = "wlak"', 1))
+    with pytest.raises(SessionError, match="did you mean 'walk'"):
+        read_session(session)
+
+
+def test_pipeline_strict_keys():
+    with pytest.raises(ConfigError, match="did you mean 'long_gap_s'"):
+        load_pipeline(text='stages = ["data_quality"]\n[data_quality]\nlong_gap = 0.3\n')
+    with pytest.raises(ConfigError, match="unknown stage 'data_qualty'.*'data_quality'"):
+        load_pipeline(text='stages = ["data_qualty"]\n')
+    with pytest.raises(ConfigError, match="must be float"):
+        load_pipeline(text='stages = ["data_quality"]\n[data_quality]\nlong_gap_s = "x"\n')
+    with pytest.raises(ConfigError, match=r"\[run\] on_error"):
+        load_pipeline(text='stages = ["data_quality"]\n[run]\non_error = "ignore"\n')
+    with pytest.raises(ConfigError, match="did you mean 'plate_threshold'"):
+        load_pipeline(text='stages = ["data_quality"]\n[read]\nplate_treshold = 10.0\n')
+    assert load_pipeline().stages == ("data_quality",)
+
+
+def _rows(path):
+    with open(path, newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def test_run_writes_layout_and_skips_when_unchanged(session, tmp_path):
+    out = tmp_path / "out"
+    [r] = run(session, out)
+    folder = out / "SYN01" / "demo"
+    assert r.out == folder and not r.failed
+    m = json.loads((folder / "manifest.json").read_text())
+    assert [t["status"] for t in m["trials"]] == ["ok", "ok"]
+    assert len(m["inputs"]) == 3 and all(len(i["sha256"]) == 64 for i in m["inputs"])
+    rows = _rows(folder / "metrics.csv")
+    assert list(rows[0]) == ["subject", "session", "trial", "side", "cycle", "metric", "value", "unit"]
+    peaks = {(r["trial"], r["metric"]): float(r["value"]) for r in rows}
+    # the demo walker's vertical force peaks near 1.1 body weights on each plate (70 kg)
+    for trial in ("walk01", "walk02"):
+        assert 0.7 * 70 * 9.81 < peaks[(trial, "peak_vertical_force_plate1")] < 1.3 * 70 * 9.81
+    assert _rows(out / "summary.csv") == rows
+    assert _rows(folder / "cycles.csv") == []
+    stamp = (folder / "metrics.csv").stat().st_mtime_ns
+    [again] = run(session, out)
+    assert again.skipped and (folder / "metrics.csv").stat().st_mtime_ns == stamp
+
+
+def test_bad_trial_does_not_stop_the_others(session, tmp_path):
+    (session / "walk02.c3d").write_bytes(b"\0" * 2048)         # corrupt one trial
+    [r] = run(session, tmp_path / "out")
+    status = {t.name: t.status for t in r.trials}
+    assert status == {"walk01": "ok", "walk02": "failed"}
+    err = r.failed[0].error
+    assert "walk02.c3d" in err and "walk02" in err
+    rows = _rows(r.out / "metrics.csv")
+    assert {row["trial"] for row in rows} == {"walk01"}
+
+
+def test_batch_with_a_broken_session(tmp_path):
+    root = tmp_path / "batch"
+    write_demo_session(root / "a", seed=1, n_walks=1)
+    write_demo_session(root / "b", seed=2, n_walks=1)
+    (root / "b" / "session.toml").write_text("[subject]\nid = 'x'\nmas = 3\n")
+    results = run(root, tmp_path / "out")
+    assert len(results) == 2
+    assert not results[0].failed and results[1].failed
+    assert "did you mean" in results[1].failed[0].error
+
+
+def test_hostile_ids_stay_inside_out(session, tmp_path):
+    p = session / "session.toml"
+    p.write_text(p.read_text().replace('id = "SYN01"', 'id = "<script>alert(1)</script>/../../x"'))
+    out = tmp_path / "out"
+    [r] = run(session, out)
+    assert r.out.resolve().is_relative_to(out.resolve())
+    assert safe_name("../..") == "_.." and "/" not in safe_name("a/b")
+
+
+def test_gap_lengths_matches_plain_loop():
+    rng = np.random.default_rng(0)
+    m = rng.random((300, 7)) < 0.3
+    m[:, 3] = False
+    m[:, 4] = True
+    expect = []
+    for j in range(m.shape[1]):
+        best = run_ = 0
+        for v in m[:, j]:
+            run_ = run_ + 1 if v else 0
+            best = max(best, run_)
+        expect.append(best)
+    assert list(gap_lengths(m)) == expect
