@@ -181,11 +181,16 @@ def write_asf(frames: PressureFrames, path: str | os.PathLike, *, unit: str = "K
              f"SENSEL_AREA {frames.sensel_area * 1e6:.4f} mm2", f"SECONDS_PER_FRAME {spf:.9g}",
              "COMMENTS:", comment, f"START_FRAME {first}", f"END_FRAME {first + n - 1}",
              f"UNITS {unit}", "ASCII_DATA @@", ""]
-    txt = np.char.mod("%.4f", v.reshape(n, rows * cols))
-    txt = np.where(frames.mask.reshape(-1)[None, :], txt, "B").reshape(n, rows, cols)
+    flat = v.reshape(n, rows * cols)
+    txt = np.full(flat.shape, "0", dtype="<U16")
+    nz = flat != 0
+    txt[nz] = np.char.mod("%.4f", flat[nz])                 # most sensels are unloaded
+    txt[:, ~frames.mask.reshape(-1)] = "B"
+    seps = np.where((np.arange(rows * cols) + 1) % cols == 0, "\n", ",")
+    body = np.char.add(txt, seps[None, :])
     out = ["\n".join(lines)]
     for i in range(n):
-        out.append(f"Frame {first + i}\n" + "\n".join(",".join(r) for r in txt[i]) + "\n")
+        out.append(f"Frame {first + i}\n" + "".join(body[i].tolist()))
     out.append("@@\n")
     _atomic_write(path, "\n".join(out))
     return path

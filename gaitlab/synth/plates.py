@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .trial import Analogs, Events, ForcePlate, Markers, Subject, Trial
+from ..trial import Analogs, Events, ForcePlate, Markers, Subject, Trial
 
 __all__ = ["PlateTruth", "demo_walk", "write_demo_session", "plate_channels"]
 
@@ -44,7 +44,7 @@ def plate_channels(plate_type: int, force: np.ndarray, cop: np.ndarray, tz: np.n
     moment_unit_m : float
         Length unit of the moment channels (1e-3: N·mm).
     """
-    from .forceplates import plate_axes
+    from ..forceplates import plate_axes
     r = plate_axes(corners)                         # lab_from_plate rotation
     centre = corners.mean(axis=0)
     f_p = force @ r
@@ -191,7 +191,7 @@ def demo_walk(*, seed: int = 0, mass: float = 70.0, height: float = 1.75, speed:
 
 def write_demo_session(folder: str | os.PathLike, *, seed: int = 0, n_walks: int = 2) -> Path:
     """Write a small synthetic session (session.toml and C3D files) into ``folder``."""
-    from .io.c3d import write_c3d
+    from ..io.c3d import write_c3d
 
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)

@@ -1,0 +1,525 @@
+"""Write a complete synthetic session: the files a real lab produces, and the exact answers.
+
+Trials (overground): ``static`` (standing on plate 2), functional trials ``func_hip``,
+``func_knee``, ``func_ankle``, ``func_shoulder``, ``func_elbow`` (each joint through its range,
+left then right), ``calibration`` (standing on three floor markers per foot, films), walks
+``walk01``… (plates and films), ``perturbation`` (a 44.5 N forward pull at shoulder height for
+0.5 s just after a toe off) and ``slip`` (the left heel slides forward on a low-friction
+patch). With ``treadmill=True`` the walks are on a split-belt treadmill with one plate per belt.
+
+Beside the session, ``truth/``: ``truth.json`` (subject, segment parameters, joint centres in
+both adjacent segment frames, marker definitions, plate layout, film truth), one
+``<trial>.npz`` per trial (poses, velocities, COM, angular momentum, foot and plate wrenches,
+events) and ``truth_metrics.csv`` in the schema of the pipeline's ``metrics.csv``. The truth
+comes from the generator's exact states, never from reading the files back.
+"""
+from __future__ import annotations
+
+import csv
+import io
+import json
+import os
+from dataclasses import asdict, dataclass, replace
+from pathlib import Path
+
+import numpy as np
+
+from ..io.c3d import write_c3d
+from ..io.tekscan import write_asf
+from ..trial import Analogs, Events, ForcePlate, Markers, PressureFrames, Subject, Trial
+from . import jets as J
+from .film import REGIONS, film_frames, film_layout
+from .markers import marker_set
+from .walker import (JOINTS, SEGMENTS, Pull, SlipSpec, Walk, WalkerParams, apply, evaluate,
+                     generate_walk, geometry, inertia, joint_rotation, pose_kinematics, dynamics,
+                     standing_height, s5, clip01)
+
+__all__ = ["LabConfig", "write_session", "wrench_channels"]
+
+G = 9.81
+
+
+@dataclass(frozen=True)
+class LabConfig:
+    """The lab's knobs: rates, noise, gaps, plates."""
+    point_rate: float = 100.0
+    analog_rate: float = 1000.0
+    film_rate: float = 100.0
+    marker_noise: float = 0.0005          # m, SD per coordinate
+    gap_markers: int = 2                  # markers per walking trial given a gap
+    gap_length: float = 0.12              # s
+    dropped_frames: int = 0               # whole frames lost per walking trial
+    plate_noise: float = 0.5              # N (moments: ×30 N·mm)
+    n_walks: int = 3
+    walk_strides: int = 4
+    film_gain: float = 0.85               # film's summed force / true vertical force
+    film_lag: float = 0.137               # s: the film starts this long after the capture
+
+
+# ------------------------------------------------------------------------------ plates
+
+def wrench_channels(plate_type: int, force: np.ndarray, moment_centre: np.ndarray, *,
+                    corners: np.ndarray, origin: np.ndarray, cal_matrix: np.ndarray | None = None,
+                    moment_unit_m: float = 1e-3) -> np.ndarray:
+    """Channels (n, 6) of a type 2 or 4 plate for a wrench on the body (lab frame): force (N)
+    and moment about the surface centre (N·m)."""
+    from ..forceplates import plate_axes
+    r = plate_axes(corners)
+    f_p = force @ r
+    m_s = moment_centre @ r
+    m_o = m_s - np.cross(f_p, origin)
+    w = np.column_stack([f_p, m_o / moment_unit_m])
+    if plate_type == 2:
+        return w
+    return w @ np.linalg.inv(cal_matrix).T
+
+
+def _plate_layout(p: WalkerParams, treadmill: bool, geo) -> list[dict]:
+    if treadmill:
+        return [{"centre": (0.1, 0.15, 0.0), "size": (1.6, 0.28), "type": 2},
+                {"centre": (0.1, -0.15, 0.0), "size": (1.6, 0.28), "type": 4}]
+    sl = p.stride_length
+    foot_mid = geo.heel[0] + 0.5 * (geo.mtp[0] + 0.06 - geo.heel[0]) - geo.heel[0]
+    # footprints: left heels at k·sl, right heels at (k + ½)·sl; plates under strides 1 and 2
+    xs = [1 * sl + foot_mid, 1.5 * sl + foot_mid, 2 * sl + foot_mid]
+    return [{"centre": (x, 0.0, 0.0), "size": (0.508, 0.464), "type": t} for x, t in zip(xs, (2, 4, 2))]
+
+
+def _corners(pl: dict) -> np.ndarray:
+    cx, cy, _ = pl["centre"]
+    hx, hy = pl["size"][0] / 2, pl["size"][1] / 2
+    # C3D order: quadrants +x+y, −x+y, −x−y, +x−y of the plate frame, whose z points down:
+    # with x̂ = c1 − c2 = +x lab, ẑ = x̂ × (c1 − c4) must be −z lab, so c4 is at +y ... c1 at −y
+    return np.array([[cx + hx, cy - hy, 0], [cx - hx, cy - hy, 0], [cx - hx, cy + hy, 0], [cx + hx, cy + hy, 0]])
+
+
+def _inside(pt: np.ndarray, pl: dict) -> np.ndarray:
+    cx, cy, _ = pl["centre"]
+    return (np.abs(pt[:, 0] - cx) <= pl["size"][0] / 2) & (np.abs(pt[:, 1] - cy) <= pl["size"][1] / 2)
+
+
+def _plates_from_feet(times_a, foot_force, foot_cop, foot_tz, layout, rng, lab: LabConfig,
+                      baseline: bool = True):
+    """Per plate: the summed wrench of the feet whose COP lies on it; then raw channels with
+    offsets (removed by the ZERO baseline, frames 1–5, when ``baseline``) and noise. A
+    treadmill's plates are loaded from the first frame: they carry no offset and no ZERO."""
+    n = len(times_a)
+    cal = np.eye(6) + rng.normal(0, 0.01, (6, 6))
+    cal[:3] *= 1.5
+    cal[3:] *= 700.0
+    origin = np.array([0.0008, -0.0012, -0.041])
+    values, labels, units_, plates, truth = [], [], [], [], []
+    for i, pl in enumerate(layout):
+        c = _corners(pl)
+        centre = c.mean(axis=0)
+        F = np.zeros((n, 3))
+        M = np.zeros((n, 3))
+        for side in ("left", "right"):
+            cop = foot_cop[side]
+            on = ~np.isnan(cop[:, 0]) & _inside(np.nan_to_num(cop), pl)
+            f = np.where(on[:, None], foot_force[side], 0.0)
+            F += f
+            M += np.where(on[:, None], np.cross(np.nan_to_num(cop) - centre, f), 0.0)
+            M[:, 2] += np.where(on, foot_tz[side], 0.0)
+        ptype = pl["type"]
+        ch = wrench_channels(ptype, F, M, corners=c, origin=origin, cal_matrix=cal if ptype == 4 else None)
+        scale_w = np.array([1, 1, 1, 30, 30, 10], float)
+        offset = rng.normal(0, 3.0, 6) * scale_w if baseline else np.zeros(6)
+        disturb = offset + rng.normal(0, lab.plate_noise, ch.shape) * scale_w
+        ch = ch + (disturb if ptype == 2 else disturb @ np.linalg.inv(cal).T)
+        values.append(ch)
+        labels += [f"{a}{i + 1}" for a in ("Fx", "Fy", "Fz", "Mx", "My", "Mz")]
+        units_ += (["N"] * 3 + ["Nmm"] * 3) if ptype == 2 else ["V"] * 6
+        plates.append(ForcePlate(corners=c, force=np.zeros((n, 3)), moment=np.zeros((n, 3)), cop=np.zeros((n, 3)),
+                                 rate=lab.analog_rate, plate_type=ptype, index=i, channels=tuple(range(6 * i, 6 * i + 6)),
+                                 origin=origin, cal_matrix=cal if ptype == 4 else None,
+                                 zero=(1, 5) if baseline else (0, 0)))
+        # truth: COP and free moment from the total wrench, as a plate defines them
+        with np.errstate(invalid="ignore", divide="ignore"):
+            cop = np.column_stack([centre[0] - M[:, 1] / F[:, 2], centre[1] + M[:, 0] / F[:, 2], np.zeros(n)])
+        loaded = F[:, 2] > 0
+        cop[~loaded] = np.nan
+        tz = M[:, 2] - ((np.nan_to_num(cop) - centre)[:, 0] * F[:, 1] - (np.nan_to_num(cop) - centre)[:, 1] * F[:, 0])
+        truth.append({"force": F, "cop": cop, "free_moment": np.where(loaded, tz, 0.0)})
+    return np.hstack(values), labels, units_, plates, truth
+
+
+# ------------------------------------------------------------------------------ markers
+
+def _markers(kin, mset, rng, lab: LabConfig, *, gaps: bool):
+    labels = tuple(mset)
+    n = kin.R["pelvis"].shape[0]
+    clean = np.empty((n, len(labels), 3))
+    for j, lab_ in enumerate(labels):
+        seg, local = mset[lab_]
+        clean[:, j] = kin.origin[seg].v + np.einsum("nij,j->ni", kin.R[seg].v, local)
+    noisy = clean + rng.normal(0, lab.marker_noise, clean.shape)
+    gap_mask = np.zeros(clean.shape[:2], bool)
+    if gaps and lab.gap_markers:
+        # gaps in cluster markers only (one per chosen marker), so every segment keeps ≥ 3
+        cands = [j for j, s in enumerate(labels) if s[1:3] in ("TH", "SK")]
+        for j in rng.choice(cands, size=min(lab.gap_markers, len(cands)), replace=False):
+            length = int(round(lab.gap_length * lab.point_rate))
+            start = int(rng.integers(n // 4, max(n // 4 + 1, n - length - n // 4)))
+            gap_mask[start:start + length, j] = True
+        if lab.dropped_frames:
+            gap_mask[rng.choice(np.arange(5, n - 5), lab.dropped_frames, replace=False)] = True
+    noisy[gap_mask] = np.nan
+    return labels, clean, noisy, gap_mask
+
+
+# ------------------------------------------------------------------------------ trials
+
+def _walk_truth_arrays(w: Walk) -> dict:
+    k = w.kin
+    out = {"time": w.t, "R": np.stack([k.R[s].v for s in SEGMENTS], 1),
+           "origin": np.stack([k.origin[s].v for s in SEGMENTS], 1),
+           "origin_vel": np.stack([k.origin[s].d for s in SEGMENTS], 1),
+           "seg_com": np.stack([w.dyn.seg_com[s].v for s in SEGMENTS], 1),
+           "seg_com_vel": np.stack([w.dyn.seg_com[s].d for s in SEGMENTS], 1),
+           "seg_com_acc": np.stack([w.dyn.seg_com[s].dd for s in SEGMENTS], 1),
+           "omega": np.stack([w.dyn.omega[s] for s in SEGMENTS], 1),
+           "alpha": np.stack([w.dyn.alpha[s] for s in SEGMENTS], 1),
+           "com": w.dyn.com.v, "com_vel": w.dyn.com.d, "com_acc": w.dyn.com.dd,
+           "H": w.dyn.H, "dH": w.dyn.dH, "H_seg": np.stack([w.dyn.H_seg[s] for s in SEGMENTS], 1),
+           "grf": w.dyn.F, "ext_force": w.ext_force, "weight_shift_left": w.weight_shift,
+           "cop_correction": w.cop_correction}
+    for side in ("left", "right"):
+        out[f"foot_force_{side}"] = w.foot_force[side]
+        out[f"foot_cop_{side}"] = w.foot_cop[side]
+        out[f"foot_free_moment_{side}"] = w.foot_free_moment[side]
+    return out
+
+
+def _posed(times, p, geo, params, mass, rel_fn, pelvis_z, ext=None):
+    t = J.time_jet(times)
+    n = len(times)
+    origin = J.const(np.tile([0.0, 0.0, pelvis_z], (n, 1)))
+    R = J.const(np.broadcast_to(np.eye(3), (n, 3, 3)).copy())
+    kin = pose_kinematics(t, p, geo, pelvis_origin=origin, pelvis_R=R, rel=rel_fn(t))
+    dyn = dynamics(kin, params, mass, np.zeros((n, 3)), None)
+    return kin, dyn
+
+
+def _functional_rel(joint: str, duration: float):
+    """Joint rotations of a functional trial: left side first half, right second half."""
+    z = lambda t: J.const(np.zeros(t.shape))  # noqa: E731
+
+    def rel(t: J.Jet) -> dict:
+        half = duration / 2
+        out = {}
+        for side, sg, t0 in (("left", "_l", 0.0), ("right", "_r", half)):
+            u = clip01((t - t0 - 0.3) * (1.0 / (half - 0.6)))      # 0 → 1 over the movement
+            ramp = s5(clip01(u * 8.0)) * (1.0 - s5(clip01((u - 0.875) * 8.0)))  # ease in/out
+            ph = u * (2 * np.pi * 3)                                 # three cycles
+            if joint == "hip":        # star arc: flexion/extension, abduction, circumduction
+                flex = ramp * (np.deg2rad(25) * J.sin(ph))
+                abd = ramp * (np.deg2rad(20) * J.sin(ph * 0.5) * J.sin(ph * 0.5))
+                rot_ = ramp * (np.deg2rad(10) * J.cos(ph))
+                out["hip" + sg] = joint_rotation(flex, abd, rot_, side=side)
+            elif joint == "knee":
+                out["knee" + sg] = joint_rotation(-(ramp * (np.deg2rad(40) * (1 - J.cos(ph)))), z(t), z(t), side=side)
+            elif joint == "ankle":
+                out["ankle" + sg] = joint_rotation(ramp * (np.deg2rad(20) * J.sin(ph)),
+                                                   ramp * (np.deg2rad(8) * J.cos(ph)), z(t), side=side, hanging=False)
+            elif joint == "shoulder":
+                out["shoulder" + sg] = joint_rotation(ramp * (np.deg2rad(45) * (1 - J.cos(ph))),
+                                                      ramp * (np.deg2rad(30) * (1 - J.cos(ph * 0.5))),
+                                                      ramp * (np.deg2rad(15) * J.sin(ph)), side=side)
+            elif joint == "elbow":
+                out["elbow" + sg] = joint_rotation(-(ramp * (np.deg2rad(55) * (1 - J.cos(ph)))), z(t), z(t), side=side)
+        return out
+    return rel
+
+
+def _events_of(w: Walk) -> Events:
+    times, kinds, sides = [], [], []
+    for side, ev in w.events.items():
+        for k in ("foot_strike", "foot_off"):
+            for tt in ev[k]:
+                times.append(tt)
+                kinds.append(k)
+                sides.append(side)
+    return Events(np.array(times), tuple(kinds), tuple(sides))
+
+
+def _film(w_film: Walk, side: str, geo, lab: LabConfig, layout) -> PressureFrames:
+    sg = "_l" if side == "left" else "_r"
+    R = w_film.kin.R["foot" + sg].v
+    A = w_film.kin.origin["foot" + sg].v
+    cop = w_film.foot_cop[side]
+    local = np.einsum("nji,nj->ni", R, np.nan_to_num(cop) - A)[:, :2]
+    local[np.isnan(cop[:, 0])] = np.nan
+    # foot frame → film frame handled by the layout's sensel positions (xy in the foot frame)
+    fz = np.nan_to_num(w_film.foot_force[side][:, 2])
+    vals = film_frames(fz, local, layout, gain=lab.film_gain)
+    return PressureFrames(vals, pitch=layout.pitch, rate=lab.film_rate, side=side, mask=layout.mask)
+
+
+def _spatiotemporal(w: Walk, p: WalkerParams, trial: str) -> list[dict]:
+    """Exact spatiotemporal values per side and cycle (cycle = from one foot strike to the next
+    of the same side, numbered from 1 within the trial)."""
+    rows = []
+    T, ts = p.stride_time, p.stance_fraction * p.stride_time
+    for side in ("left", "right"):
+        strikes = w.events[side]["foot_strike"]
+        for k, t0 in enumerate(strikes[:-1], start=1):
+            if t0 + T > w.t[-1]:
+                continue
+            vals = {"walking_speed": (p.speed, "m/s"), "cadence": (p.cadence, "steps/min"),
+                    "stride_length": (p.stride_length, "m"), "step_length": (p.stride_length / 2, "m"),
+                    "step_width": (p.step_width, "m"), "stance_percent": (100 * p.stance_fraction, "%"),
+                    "double_support_percent": (100 * 2 * (ts - T / 2) / T, "%")}
+            rows += [dict(trial=trial, side=side, cycle=k, metric=m, value=v, unit=u) for m, (v, u) in vals.items()]
+    return rows
+
+
+def write_session(folder: str | os.PathLike, *, seed: int = 0, treadmill: bool = False,
+                  params: WalkerParams | None = None, lab: LabConfig | None = None,
+                  subject_id: str = "SYN01", session_id: str | None = None,
+                  special_trials: bool = True) -> Path:
+    """Write a synthetic session into ``folder`` and its truth into ``folder/truth``.
+
+    Deterministic: the same arguments give byte-identical files.
+    """
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    tdir = folder / "truth"
+    tdir.mkdir(exist_ok=True)
+    rng = np.random.default_rng(seed)
+    p = params or WalkerParams(treadmill=treadmill)
+    if treadmill and not p.treadmill:
+        p = replace(p, treadmill=True)
+    lab = lab or LabConfig()
+    geo = geometry(p)
+    segp = inertia(p, geo)
+    mass = sum(sp.mass for sp in segp.values())
+    mset = marker_set(geo, p.height)
+    layout = _plate_layout(p, treadmill, geo)
+    subject = Subject(id=subject_id, mass=round(mass, 6), height=p.height, sex=p.sex)
+    metrics: list[dict] = []
+    trials_toml: list[tuple[str, str, str, dict]] = []
+    z_stand = standing_height(geo)
+    films_truth = {}
+
+    def write_trial(name, kind, kin, times, analog, plates, events, truth_arrays, films=None, gaps=False):
+        labels, clean, noisy, gap_mask = _markers(kin, mset, rng, lab, gaps=gaps)
+        trial = Trial(markers=Markers(labels, noisy, lab.point_rate, 1), analogs=analog,
+                      force_plates=tuple(plates), events=events, subject=subject, name=name, kind=kind)
+        write_c3d(trial, folder / f"{name}.c3d")
+        pressure = {}
+        for side, film in (films or {}).items():
+            fname = f"{name}_{side[0].upper()}.asf"
+            write_asf(film, folder / fname, comment=f"synthetic {side} film of {name}")
+            pressure[side] = fname
+        truth_arrays = dict(truth_arrays)
+        truth_arrays["markers_clean"] = clean
+        truth_arrays["marker_gaps"] = gap_mask
+        np.savez_compressed(tdir / f"{name}.npz", **truth_arrays)
+        trials_toml.append((name, f"{name}.c3d", kind, pressure))
+        dur = len(times) / lab.point_rate
+        metrics.append(dict(trial=name, side="", cycle="", metric="trial_duration", value=dur, unit="s"))
+        seen = ~gap_mask.all(axis=0)
+        metrics.append(dict(trial=name, side="", cycle="", metric="marker_gap_fraction",
+                            value=float(gap_mask[:, seen].mean()), unit="1"))
+        return trial
+
+    def plate_metrics(name, ptruth):
+        for i, tr in enumerate(ptruth):
+            metrics.append(dict(trial=name, side="", cycle="", metric=f"peak_vertical_force_plate{i + 1}",
+                                value=float(tr["force"][:, 2].max(initial=0.0)), unit="N"))
+
+    def plates_arrays(ptruth):
+        out = {}
+        for i, tr in enumerate(ptruth):
+            out[f"plate{i + 1}_force"] = tr["force"]
+            out[f"plate{i + 1}_cop"] = tr["cop"]
+            out[f"plate{i + 1}_free_moment"] = tr["free_moment"]
+        return out
+
+    ratio = int(round(lab.analog_rate / lab.point_rate))
+
+    # ---- static: standing still on plate 2 (both feet), 3 s
+    def standing(name, kind, duration, films_fn=None):
+        n = int(round(duration * lab.point_rate))
+        times = np.arange(n) / lab.point_rate
+        ta = np.arange(n * ratio) / lab.analog_rate
+        centre = np.array(layout[min(1, len(layout) - 1)]["centre"])
+        x_off = centre[0] - (geo.heel[0] + geo.mtp[0]) / 2 + 0.045 * p.height
+        kin, dyn = _posed(times, p, geo, segp, mass, lambda t: {}, z_stand)
+        for s in SEGMENTS:
+            kin.origin[s] = kin.origin[s] + np.array([x_off, centre[1] if not treadmill else 0.0, 0.0])
+        kin_a, dyn_a = _posed(ta, p, geo, segp, mass, lambda t: {}, z_stand)
+        for s in SEGMENTS:
+            kin_a.origin[s] = kin_a.origin[s] + np.array([x_off, centre[1] if not treadmill else 0.0, 0.0])
+        dyn = dynamics(kin, segp, mass, np.zeros((n, 3)), None)
+        dyn_a = dynamics(kin_a, segp, mass, np.zeros((len(ta), 3)), None)
+        # each foot carries half the weight, COP under its ankle (the net COP under the COM)
+        com = dyn_a.com.v
+        foot_force, foot_cop, foot_tz = {}, {}, {}
+        for side, sg in (("left", "_l"), ("right", "_r")):
+            foot_force[side] = dyn_a.F / 2
+            c = kin_a.origin["foot" + sg].v.copy()
+            c[:, 0] = com[:, 0]
+            c[:, 2] = 0.0
+            foot_cop[side] = c
+            foot_tz[side] = np.zeros(len(ta))
+        vals, labs, uns, plates, ptruth = _plates_from_feet(ta, foot_force, foot_cop, foot_tz, layout, rng, lab,
+                                                             baseline=not treadmill)
+        analog = Analogs(tuple(labs), vals, tuple(uns), lab.analog_rate)
+        arrays = {"time": times, "R": np.stack([kin.R[s].v for s in SEGMENTS], 1),
+                  "origin": np.stack([kin.origin[s].v for s in SEGMENTS], 1), "com": dyn.com.v,
+                  "H": dyn.H, "grf": dyn_a.F, **plates_arrays(ptruth)}
+        films = films_fn(kin_a, dyn_a) if films_fn else None
+        write_trial(name, kind, kin, times, analog, plates, Events(), arrays, films=films)
+        plate_metrics(name, ptruth)
+
+    standing("static", "static", 3.0)
+
+    # ---- functional trials (no plate loaded: the subject holds a frame)
+    for joint in ("hip", "knee", "ankle", "shoulder", "elbow"):
+        dur = 10.0
+        n = int(round(dur * lab.point_rate))
+        times = np.arange(n) / lab.point_rate
+        kin, dyn = _posed(times, p, geo, segp, mass, _functional_rel(joint, dur), z_stand + 0.05)
+        arrays = {"time": times, "R": np.stack([kin.R[s].v for s in SEGMENTS], 1),
+                  "origin": np.stack([kin.origin[s].v for s in SEGMENTS], 1),
+                  "omega": np.stack([dyn.omega[s] for s in SEGMENTS], 1)}
+        write_trial(f"func_{joint}", "functional", kin, times, None, [], Events(), arrays)
+
+    # ---- calibration: standing on three floor markers under each foot
+    floor_markers = {}
+
+    def cal_films(kin_a, dyn_a):
+        films = {}
+        n_f = int(round(3.0 * lab.film_rate))
+        for side, sg in (("left", "_l"), ("right", "_r")):
+            lay = film_layout(geo, side)
+            pts_foot = np.array([[geo.heel[0] + 0.03, 0.0], [geo.mtp[0] - 0.01, 0.025], [geo.mtp[0] - 0.01, -0.025]])
+            R0 = kin_a.R["foot" + sg].v[0]
+            A0 = kin_a.origin["foot" + sg].v[0]
+            lab_pts = A0 + np.column_stack([pts_foot, np.full(3, -geo.ankle_height)]) @ R0.T
+            lab_pts[:, 2] = 0.0
+            floor_markers[side] = lab_pts
+            base = film_frames(np.full(n_f, dyn_a.F[0, 2] / 2), np.tile([[0.06, 0.0]], (n_f, 1)), lay, gain=lab.film_gain)
+            spikes = np.zeros(lay.mask.shape)
+            for q in pts_foot:
+                d2 = ((lay.xy - q) ** 2).sum(-1)
+                spikes += np.exp(-0.5 * d2 / 0.004 ** 2)
+            spikes *= lay.mask
+            peak = 8.0 * base.max()
+            vals = 0.15 * base + (peak * spikes / spikes.max())[None].astype(np.float32)
+            films[side] = PressureFrames(vals.astype(np.float32), pitch=lay.pitch, rate=lab.film_rate,
+                                         side=side, mask=lay.mask)
+            films_truth[f"calibration_{side}"] = {"floor_markers_lab": lab_pts.tolist(),
+                                                  "floor_markers_foot": pts_foot.tolist()}
+        return films
+
+    standing("calibration", "calibration", 3.0, films_fn=cal_films)
+
+    # ---- walks
+    def walk_trial(name, kind, strides, *, slip=None, pull=None, films=True, gaps=True):
+        dur = strides * p.stride_time
+        w = generate_walk(p, duration=dur, rate=lab.point_rate, slip=slip, pull=pull)
+        c = w.pelvis_coeffs
+        wa = evaluate(p, geo, segp, mass, c["t0"], c["period"], c["x"], c["y"],
+                      np.arange(int(round(dur * lab.point_rate)) * ratio) / lab.analog_rate,
+                      slip, pull, 0.0, c["z_shift"])
+        vals, labs, uns, plates, ptruth = _plates_from_feet(wa.t, wa.foot_force, wa.foot_cop,
+                                                             wa.foot_free_moment, layout, rng, lab,
+                                                             baseline=not treadmill)
+        analog = Analogs(tuple(labs), vals, tuple(uns), lab.analog_rate)
+        arrays = _walk_truth_arrays(w)
+        for k, v in _walk_truth_arrays(wa).items():
+            if k.startswith("foot_") or k in ("grf", "ext_force"):
+                arrays[f"analog_{k}"] = v
+        arrays["analog_time"] = wa.t
+        arrays.update(plates_arrays(ptruth))
+        for side in ("left", "right"):
+            for k in ("foot_strike", "foot_off"):
+                arrays[f"event_{side}_{k}"] = w.events[side][k]
+        film_objs = None
+        if films:
+            n_f = int(np.floor((dur - lab.film_lag) * lab.film_rate))
+            tf = lab.film_lag + np.arange(n_f) / lab.film_rate
+            wf = evaluate(p, geo, segp, mass, c["t0"], c["period"], c["x"], c["y"], tf, slip, pull, 0.0, c["z_shift"])
+            film_objs = {side: _film(wf, side, geo, lab, film_layout(geo, side)) for side in ("left", "right")}
+            films_truth[name] = {"lag_s": lab.film_lag, "gain": lab.film_gain}
+        write_trial(name, kind, w.kin, w.t, analog, plates, _events_of(w), arrays, films=film_objs, gaps=gaps)
+        plate_metrics(name, ptruth)
+        metrics.extend(_spatiotemporal(w, p, name))
+        return w
+
+    walks = [walk_trial(f"walk{k + 1:02d}", "walk", lab.walk_strides) for k in range(lab.n_walks)]
+    if special_trials and not treadmill:
+        T = p.stride_time
+        t_off = 2 * T + 0.5 * T + p.stance_fraction * T - T   # a right toe off in stride 2
+        pull = Pull(force=(44.5, 0.0, 0.0), start=t_off + 0.03, duration=0.5,
+                    point=(0.0, 0.0, geo.lengths["trunk"] - 0.03 * p.height))
+        walk_trial("perturbation", "perturbation", 8, pull=pull, films=False, gaps=False)
+        slip = SlipSpec(side="left", stride=3, distance=0.25, onset=0.03, duration=0.25)
+        ws = walk_trial("slip", "slip", 6, slip=slip, films=False, gaps=False)
+        metrics.append(dict(trial="slip", side="left", cycle="", metric="slip_distance", value=slip.distance, unit="m"))
+        metrics.append(dict(trial="slip", side="left", cycle="", metric="peak_slip_velocity",
+                            value=1.875 * slip.distance / slip.duration, unit="m/s"))
+        films_truth["perturbation"] = {"pull": asdict(pull)}
+        films_truth["slip"] = {"slip": asdict(slip), "onset_time_s": 3 * T + slip.onset}
+
+    # ---- session.toml and truth
+    lines = ['# synthetic session written by gaitlab.synth (truth in truth/)', '[subject]',
+             f'id = "{subject_id}"', f"mass_kg = {subject.mass!r}", f"height_m = {p.height!r}",
+             f'sex = "{p.sex}"', "", "[session]", f'id = "{session_id or ("treadmill" if treadmill else "overground")}"',
+             'body_model = "cluster13"', 'vertical = "+Z"', 'forward = "+X"', ""]
+    for name, file, kind, pressure in trials_toml:
+        lines += ["[[trials]]", f'name = "{name}"', f'file = "{file}"', f'kind = "{kind}"']
+        if pressure:
+            lines.append("pressure = { " + ", ".join(f'{k} = "{v}"' for k, v in pressure.items()) + " }")
+        lines.append("")
+    (folder / "session.toml").write_text("\n".join(lines))
+    for seg in SEGMENTS:
+        base = seg.rsplit("_", 1)[0] if seg.endswith(("_l", "_r")) else seg
+        side = {"_l": "left", "_r": "right"}.get(seg[-2:], "")
+        metrics.append(dict(trial="", side=side, cycle="", metric=f"segment_length_{base}",
+                            value=float(geo.lengths[base]), unit="m"))
+    _write_metrics(tdir / "truth_metrics.csv", metrics, subject_id, session_id or ("treadmill" if treadmill else "overground"))
+    truth = {
+        "subject": {"id": subject_id, "mass_kg": mass, "height_m": p.height, "sex": p.sex},
+        "walker": asdict(p), "lab": asdict(lab), "segments": list(SEGMENTS),
+        "segment_parameters": {s: {"mass": sp.mass, "com": sp.com.tolist(), "inertia": sp.inertia.tolist(),
+                                   "length": sp.length} for s, sp in segp.items()},
+        "joint_centres": _joint_centres(geo),
+        "markers": {k: {"segment": s, "local": v.tolist()} for k, (s, v) in mset.items()},
+        "plates": [{"corners": _corners(pl).tolist(), "type": pl["type"]} for pl in layout],
+        "films": films_truth,
+        "film_layout": {side: {"film_to_foot": film_layout(geo, side).film_to_foot.tolist(),
+                               "regions": {r: list(film_layout(geo, side).centres[r]) for r in REGIONS}}
+                        for side in ("left", "right")},
+        "frames": "lab: +x walking, +y left, +z up; segment frames: x anterior, y left, z proximal "
+                  "(foot, toes: x along the foot); origins at the proximal joint centre",
+    }
+    (tdir / "truth.json").write_text(json.dumps(truth, indent=1, sort_keys=True))
+    return folder
+
+
+def _joint_centres(geo) -> dict:
+    """Each joint centre in its proximal and distal segment frames (m)."""
+    L = geo.lengths
+    prox = {"lumbar": geo.lumbar, "neck": geo.neck, "hip_l": geo.hjc["left"], "hip_r": geo.hjc["right"],
+            "knee_l": [0, 0, -L["thigh"]], "knee_r": [0, 0, -L["thigh"]],
+            "ankle_l": [0, 0, -L["shank"]], "ankle_r": [0, 0, -L["shank"]],
+            "mtp_l": geo.mtp, "mtp_r": geo.mtp, "shoulder_l": geo.shoulder["left"],
+            "shoulder_r": geo.shoulder["right"], "elbow_l": [0, 0, -L["upper_arm"]],
+            "elbow_r": [0, 0, -L["upper_arm"]]}
+    return {j: {"proximal": JOINTS[j][0], "distal": JOINTS[j][1], "in_proximal": list(map(float, prox[j])),
+                "in_distal": [0.0, 0.0, 0.0]} for j in JOINTS}
+
+
+def _write_metrics(path: Path, rows: list[dict], subject: str, session: str) -> None:
+    cols = ["subject", "session", "trial", "side", "cycle", "metric", "value", "unit"]
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=cols, lineterminator="\n")
+    w.writeheader()
+    for r in rows:
+        w.writerow({"subject": subject, "session": session, **{k: r.get(k, "") for k in cols[2:]},
+                    "value": repr(float(r["value"]))})
+    path.write_text(buf.getvalue())

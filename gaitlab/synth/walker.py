@@ -1,0 +1,713 @@
+"""The synthetic walker: 15 rigid segments with exact kinematics and consistent ground reactions.
+
+Construction (everything a function of time carried as a :class:`~gaitlab.synth.jets.Jet`,
+so velocities and accelerations are exact):
+
+1. Feet. Footprints advance one stride per cycle. In stance a foot rolls about its heel
+   (heel rocker), lies flat, then rolls about its MTP joint while the toes stay flat (forefoot
+   rocker). In swing it moves between rest states by quintic smoothstep, with toe clearance.
+2. Pelvis. Prescribed orientation (tilt, obliquity, rotation) and vertical oscillation. Its
+   horizontal path is solved on a periodic grid. The solve makes the whole-body centre of
+   pressure follow the force-weighted nominal heel-to-toe path of the feet in contact, so the
+   COP lies under the stance foot by construction.
+3. Legs by inverse kinematics from the hip joint centres to the ankles (knee a hinge, in the
+   plane of the hip–ankle line and the foot's forward axis); trunk, head and arms by
+   prescribed joint rotations.
+4. Ground reactions from the whole-body dynamics: F = Σ mᵢ(aᵢ + g ẑ) − F_ext, and the moment
+   about the COM from dH/dt. They are shared between the feet in double support by the weight
+   shift G(t) (0 at heel strike, 1 at the other foot's toe off; quintic smoothstep). The net
+   COP and the total free moment are exact. Each foot's COP is its nominal path plus one common
+   correction δ (reported as ``cop_correction``; small once the pelvis solve has converged).
+
+Frames: lab (+x walking, +y left, +z up); segment frames x anterior, y left, z proximal
+(foot and toes: x along the foot), all parallel to the lab at upright standing.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from ..body import SEGMENTS_15, segment_parameters
+from . import jets as J
+
+G = 9.81
+SEGMENTS = tuple(SEGMENTS_15)
+PARENT = {"pelvis": None, "trunk": "pelvis", "head": "trunk",
+          "thigh_l": "pelvis", "thigh_r": "pelvis", "shank_l": "thigh_l", "shank_r": "thigh_r",
+          "foot_l": "shank_l", "foot_r": "shank_r", "toes_l": "foot_l", "toes_r": "foot_r",
+          "upper_arm_l": "trunk", "upper_arm_r": "trunk",
+          "forearm_l": "upper_arm_l", "forearm_r": "upper_arm_r"}
+#: joint name → (proximal segment, distal segment)
+JOINTS = {"lumbar": ("pelvis", "trunk"), "neck": ("trunk", "head"),
+          "hip_l": ("pelvis", "thigh_l"), "hip_r": ("pelvis", "thigh_r"),
+          "knee_l": ("thigh_l", "shank_l"), "knee_r": ("thigh_r", "shank_r"),
+          "ankle_l": ("shank_l", "foot_l"), "ankle_r": ("shank_r", "foot_r"),
+          "mtp_l": ("foot_l", "toes_l"), "mtp_r": ("foot_r", "toes_r"),
+          "shoulder_l": ("trunk", "upper_arm_l"), "shoulder_r": ("trunk", "upper_arm_r"),
+          "elbow_l": ("upper_arm_l", "forearm_l"), "elbow_r": ("upper_arm_r", "forearm_r")}
+
+
+@dataclass(frozen=True)
+class WalkerParams:
+    """What the walker looks like and how it walks (SI units)."""
+    mass: float = 70.0
+    height: float = 1.75
+    sex: str = "female"
+    speed: float = 1.30                 # m/s (overground; belt speed on a treadmill)
+    cadence: float = 110.0              # steps/min
+    step_width: float = 0.10            # m, between heel centres
+    stance_fraction: float = 0.60
+    toe_out_deg: float = 6.0
+    treadmill: bool = False
+
+    @property
+    def stride_time(self) -> float:
+        return 120.0 / self.cadence
+
+    @property
+    def stride_length(self) -> float:
+        return self.speed * self.stride_time
+
+
+@dataclass(frozen=True)
+class Geometry:
+    """Segment lengths and joint/landmark positions in segment frames (m)."""
+    lengths: dict
+    hjc: dict            # side -> hip joint centre in the pelvis frame
+    lumbar: np.ndarray   # L5/S1 in the pelvis frame
+    neck: np.ndarray     # C7/T1 in the trunk frame
+    shoulder: dict       # side -> shoulder centre in the trunk frame
+    heel: np.ndarray     # heel contact point in the foot frame (foot origin = ankle centre)
+    mtp: np.ndarray      # MTP joint / forefoot pivot in the foot frame
+    toe_tip: np.ndarray  # in the toes frame (origin = MTP)
+    ankle_height: float
+
+
+def geometry(p: WalkerParams) -> Geometry:
+    h = p.height
+    L = {"thigh": 0.245 * h, "shank": 0.246 * h, "foot": 0.152 * h, "trunk": 0.26 * h,
+         "head": 0.14 * h, "upper_arm": 0.186 * h, "forearm": 0.254 * h, "pelvis": 0.11 * h,
+         "toes": 0.035 * h}
+    ah = 0.039 * h                                 # ankle centre above the floor
+    heel = np.array([-0.20 * L["foot"], 0.0, -ah])
+    mtp = np.array([0.60 * L["foot"], 0.0, -ah + 0.012])
+    return Geometry(
+        lengths=L,
+        hjc={"left": np.array([-0.035 * h, 0.05 * h, -0.045 * h]),
+             "right": np.array([-0.035 * h, -0.05 * h, -0.045 * h])},
+        lumbar=np.array([-0.055 * h, 0.0, 0.012 * h]), neck=np.array([-0.02 * h, 0.0, L["trunk"]]),
+        shoulder={"left": np.array([-0.01 * h, 0.105 * h, L["trunk"] - 0.03 * h]),
+                  "right": np.array([-0.01 * h, -0.105 * h, L["trunk"] - 0.03 * h])},
+        heel=heel, mtp=mtp, toe_tip=np.array([L["toes"], 0.0, -0.012]), ankle_height=ah)
+
+
+def inertia(p: WalkerParams, geo: Geometry) -> dict:
+    """Segment parameters (de Leva) of every segment, scaled to the walker."""
+    L = geo.lengths
+    out = {}
+    for name in SEGMENTS:
+        base = name.rsplit("_", 1)[0] if name.endswith(("_l", "_r")) else name
+        direction = +1 if base in ("trunk", "head", "pelvis") else -1
+        sp = segment_parameters(name, body_mass=p.mass, length=L[base], sex=p.sex, direction=direction)
+        if base == "foot":       # from the heel: shift to the ankle-centred foot frame
+            sp = type(sp)(sp.mass, sp.com + np.array([geo.heel[0], 0, -0.4 * geo.ankle_height]),
+                          sp.inertia, sp.length)
+        if base == "pelvis":     # pelvis COM between the hip joints, below the ASIS line
+            sp = type(sp)(sp.mass, np.array([-0.045 * p.height, 0, -0.02 * p.height]), sp.inertia, sp.length)
+        out[name] = sp
+    return out
+
+
+# ------------------------------------------------------------------------------ helpers
+
+def s5(u: J.Jet) -> J.Jet:
+    """Quintic smoothstep 6u⁵ − 15u⁴ + 10u³ (zero 1st and 2nd derivatives at 0 and 1)."""
+    u2 = u * u
+    return u2 * u * (10.0 + u * (-15.0 + 6.0 * u))
+
+
+def clip01(u: J.Jet) -> J.Jet:
+    """Clamp to [0, 1]; outside, the value is constant (derivatives zero)."""
+    lo, hi = u.v < 0, u.v > 1
+    v = np.clip(u.v, 0, 1)
+    d = np.where(lo | hi, 0.0, u.d)
+    dd = np.where(lo | hi, 0.0, u.dd)
+    return J.Jet(v, d, dd)
+
+
+def where(mask, a: J.Jet, b: J.Jet) -> J.Jet:
+    m = np.asarray(mask)
+    a, b = J._j(a), J._j(b)
+    shape = np.broadcast_shapes(a.shape, b.shape)
+    mm = m.reshape(m.shape + (1,) * (len(shape) - m.ndim))
+    return J.Jet(np.where(mm, a.v, b.v), np.where(mm, a.d, b.d), np.where(mm, a.dd, b.dd))
+
+
+def rot(axis: str, angle: J.Jet) -> J.Jet:
+    c, s = J.cos(angle), J.sin(angle)
+    o, z = J.const(np.ones(angle.shape)), J.const(np.zeros(angle.shape))
+    rows = {"x": [[o, z, z], [z, c, -s], [z, s, c]],
+            "y": [[c, z, s], [z, o, z], [-s, z, c]],
+            "z": [[c, -s, z], [s, c, z], [z, z, o]]}[axis]
+    return J.stack([J.stack(r, -1) for r in rows], -2)
+
+
+def cardan(seq: str, a, b, c) -> J.Jet:
+    return J.matmul(J.matmul(rot(seq[0], a), rot(seq[1], b)), rot(seq[2], c))
+
+
+def vec(x) -> J.Jet:
+    return J.const(np.asarray(x, float))
+
+
+def apply(R: J.Jet, p: J.Jet, local) -> J.Jet:
+    """Point fixed in a segment: p + R @ local (local constant (3,) or (n, 3))."""
+    loc = np.broadcast_to(np.asarray(local, float), p.shape)
+    return p + J.matmul(R, J.const(loc))
+
+
+def columns(x: J.Jet, y: J.Jet, z: J.Jet) -> J.Jet:
+    return J.stack([x, y, z], -1)
+
+
+# ------------------------------------------------------------------------------ feet
+
+@dataclass
+class FootPath:
+    R: J.Jet                 # (n, 3, 3) foot orientation
+    ankle: J.Jet             # (n, 3)
+    R_toes: J.Jet
+    mtp: J.Jet
+    in_stance: np.ndarray    # (n,) bool
+    stance_s: np.ndarray     # phase in stance [0, 1] (NaN in swing)
+    nominal_cop: np.ndarray  # (n, 3) nominal COP under the foot (NaN in swing)
+    strikes: np.ndarray      # heel-strike times
+    offs: np.ndarray         # toe-off times
+
+
+def foot_path(t: J.Jet, p: WalkerParams, geo: Geometry, side: str, *, x0: float, t0: float,
+              slip: "SlipSpec | None" = None) -> FootPath:
+    """Pose of one foot and its toes over time (see the module docstring)."""
+    T, ts = p.stride_time, p.stance_fraction * p.stride_time
+    e_hs, e_to = np.deg2rad(12.0), np.deg2rad(-38.0)
+    s_ff, s_ho = 0.12, 0.55
+    y_side = (0.5 if side == "left" else -0.5) * p.step_width
+    yaw = np.deg2rad(p.toe_out_deg) * (1 if side == "left" else -1)
+    Rz = rot("z", J.const(np.full(t.shape, yaw)))
+    belt = -p.speed if p.treadmill else 0.0
+    stride = 0.0 if p.treadmill else p.stride_length
+
+    tv = t.v
+    k = np.floor((tv - t0) / T)
+    tau = tv - t0 - k * T                              # time since this cycle's heel strike
+    stance = tau <= ts
+    # heel-strike time of the current cycle as a jet constant; phase jet s = (t − t_hs)/ts
+    t_hs = t0 + k * T
+    s = (t - t_hs) * (1.0 / ts)
+    # footprint of stride k (heel contact point), moving with the belt on a treadmill
+    heel_x = x0 + k * stride
+    foot_slide = J.const(np.zeros(t.shape))
+    if p.treadmill:
+        foot_slide = (t - t_hs) * belt
+    if slip is not None and slip.side == side:
+        foot_slide = foot_slide + slip.displacement(t, t_hs, k)
+    P_heel = J.stack([J.const(heel_x) + foot_slide, J.const(np.full(t.shape, y_side)),
+                      J.const(np.zeros(t.shape))], -1)
+    # elevation in stance
+    u1 = clip01(s * (1.0 / s_ff))
+    u3 = clip01((s - s_ho) * (1.0 / (1.0 - s_ho)))
+    e_st = e_hs * (1.0 - s5(u1)) + e_to * s5(u3)
+    R_st = J.matmul(Rz, rot("y", -e_st))
+    heel_pivot = s.v <= s_ho
+    mtp_local = geo.mtp
+    P_mtp_flat = P_heel + J.matmul(Rz, vec(np.broadcast_to(mtp_local - geo.heel, t.shape + (3,))))
+    A_heel = P_heel - J.matmul(R_st, vec(np.broadcast_to(geo.heel, t.shape + (3,))))
+    A_mtp = P_mtp_flat - J.matmul(R_st, vec(np.broadcast_to(mtp_local, t.shape + (3,))))
+    A_st = where(heel_pivot, A_heel, A_mtp)
+    mtp_st = apply(R_st, A_st, mtp_local)
+    R_toes_st = Rz                                      # toes flat on the floor in stance
+
+    # swing: quintic between the toe-off rest state (cycle k) and the next heel strike (k + 1)
+    u = (t - (t_hs + ts)) * (1.0 / (T - ts))
+    uc = clip01(u)
+    su = s5(uc)
+    Rz0 = rot("z", J.const(np.full(t.shape, yaw)))
+    R_to = J.matmul(Rz0, rot("y", J.const(np.full(t.shape, -e_to))))
+    R_hs = J.matmul(Rz0, rot("y", J.const(np.full(t.shape, -e_hs))))
+    # where the heel lies at the end of this stance (carried by the belt, moved by a slip)
+    heel_end = np.column_stack([x0 + k * stride + belt * ts, np.full(len(tv), y_side), np.zeros(len(tv))])
+    if slip is not None and slip.side == side:
+        heel_end[:, 0] += slip.total(k)
+    P_mtp_end = heel_end + (Rz0.v @ (mtp_local - geo.heel))
+    A_to = P_mtp_end - np.einsum("nij,j->ni", R_to.v, mtp_local)
+    next_heel = np.column_stack([np.full(len(tv), x0 + (k + 1) * stride if not p.treadmill else x0),
+                                 np.full(len(tv), y_side), np.zeros(len(tv))])
+    A_hs = next_heel - np.einsum("nij,j->ni", R_hs.v, geo.heel)
+    clearance = 0.025 * (64.0 * (uc * uc * uc) * ((1.0 - uc) * (1.0 - uc) * (1.0 - uc)))
+    # quintic Hermite: leaves and lands at the belt's speed (0 overground) with zero
+    # acceleration, so the foot path is C2 through toe off and heel strike:
+    # p(u) = A_to + (A_hs − A_to)·S5(u) + T_sw·v_belt·(u − S5(u))
+    belt_term = (uc - su) * (belt * (T - ts))
+    A_sw = J.const(A_to) + J.const(A_hs - A_to) * su.expand(-1) + \
+        J.stack([belt_term, J.const(np.zeros(t.shape)), clearance], -1)
+    e_sw = e_to + (e_hs - e_to) * su
+    R_sw = J.matmul(Rz0, rot("y", -e_sw))
+    mtp_sw = apply(R_sw, A_sw, mtp_local)
+    rel_toes = e_to * (1.0 - s5(clip01(uc * (1.0 / 0.3))))    # MTP extension relaxes in early swing
+    R_toes_sw = J.matmul(R_sw, rot("y", rel_toes))
+
+    R = where(stance, R_st, R_sw)
+    ankle = where(stance, A_st, A_sw)
+    mtp = where(stance, mtp_st, mtp_sw)
+    R_toes = where(stance, R_toes_st, R_toes_sw)
+    # nominal COP: heel → MTP → under the hallux, lateral to medial by ~1.5 cm
+    sv = np.where(stance, np.clip(s.v, 0, 1), np.nan)
+    x_rel = geo.heel[0] + 0.02 + (geo.mtp[0] + 0.045 - geo.heel[0] - 0.02) * (3 * sv ** 2 - 2 * sv ** 3)
+    lat = (1 if side == "left" else -1) * (0.008 - 0.016 * sv)
+    local = np.column_stack([x_rel, lat, np.zeros_like(sv)])
+    cop = P_heel.v + np.einsum("nij,nj->ni", Rz.v, local - np.array([geo.heel[0], 0, 0]))
+    cop[:, 2] = 0.0
+    cop[~stance] = np.nan
+    ks = np.arange(np.floor((tv[0] - t0) / T) - 1, np.floor((tv[-1] - t0) / T) + 2)
+    strikes = t0 + ks * T
+    return FootPath(R=R, ankle=ankle, R_toes=R_toes, mtp=mtp, in_stance=stance, stance_s=sv,
+                    nominal_cop=cop, strikes=strikes, offs=strikes + ts)
+
+
+@dataclass(frozen=True)
+class SlipSpec:
+    """A slip: in stance ``stride`` of ``side`` the foot slides forward by ``distance`` (m),
+    starting ``onset`` s after heel strike and lasting ``duration`` s (quintic profile)."""
+    side: str
+    stride: int
+    distance: float = 0.25
+    onset: float = 0.03
+    duration: float = 0.25
+
+    def displacement(self, t: J.Jet, t_hs, k) -> J.Jet:
+        u = clip01((t - t_hs - self.onset) * (1.0 / self.duration))
+        on = (np.asarray(k) == self.stride).astype(float)
+        return s5(u) * (self.distance * on)
+
+    def total(self, k) -> np.ndarray:
+        return np.where(np.asarray(k) == self.stride, self.distance, 0.0)
+
+
+# ------------------------------------------------------------------------------ the body
+
+@dataclass
+class Kinematics:
+    R: dict       # segment -> Jet (n, 3, 3)
+    origin: dict  # segment -> Jet (n, 3): joint centre at the segment's proximal end
+    feet: dict    # side -> FootPath
+    reach_max: float = 0.0   # longest hip–ankle distance in stance (m)
+
+
+def leg_ik(hip: J.Jet, ankle: J.Jet, foot_R: J.Jet, L1: float, L2: float, strict: bool = True):
+    d = ankle - hip
+    ell = J.norm(d)
+    dh = d * J.reciprocal(ell).expand(-1)
+    if np.any(ell.v >= L1 + L2):
+        if strict:
+            raise ValueError(f"the leg cannot reach the foot ({ell.v.max():.3f} m > {L1 + L2:.3f} m): "
+                             "pelvis too high for the footprints")
+        over = ell.v >= 0.999 * (L1 + L2)               # while the solve converges only
+        raw_max = float(ell.v.max())
+        ell = J.Jet(np.where(over, 0.999 * (L1 + L2), ell.v), np.where(over, 0, ell.d), np.where(over, 0, ell.dd))
+        dh = d * J.reciprocal(J.norm(d)).expand(-1)
+    else:
+        raw_max = float(ell.v.max())
+    cos_a = (L1 ** 2 + ell * ell - L2 ** 2) * J.reciprocal(ell * (2 * L1))
+    sin_a = J.sqrt(1.0 - cos_a * cos_a)
+    f = foot_R[..., 0]
+    f = f - dh * J.dot(f, dh).expand(-1)
+    e = J.normalize(f)
+    u = dh * cos_a.expand(-1) + e * sin_a.expand(-1)
+    knee = hip + u * L1
+    s = J.normalize(ankle - knee)
+    y = J.normalize(J.cross(e, dh))
+    z_t, z_s = -u, -s
+    R_thigh = columns(J.cross(y, z_t), y, z_t)
+    R_shank = columns(J.cross(y, z_s), y, z_s)
+    return R_thigh, R_shank, knee, raw_max
+
+
+@dataclass(frozen=True)
+class Pull:
+    """An external force on the trunk (N, lab frame) applied at ``point`` (trunk frame) from
+    ``start`` for ``duration`` s."""
+    force: tuple = (44.5, 0.0, 0.0)
+    start: float = 2.0
+    duration: float = 0.5
+    point: tuple = (0.0, 0.0, 0.0)
+
+    def at(self, t: np.ndarray) -> np.ndarray:
+        on = (t >= self.start) & (t < self.start + self.duration)
+        return on[:, None] * np.asarray(self.force, float)[None, :]
+
+
+def _reach(geo: Geometry, knee_deg: float) -> float:
+    L1, L2 = geo.lengths["thigh"], geo.lengths["shank"]
+    return float(np.sqrt(L1 ** 2 + L2 ** 2 + 2 * L1 * L2 * np.cos(np.deg2rad(knee_deg))))
+
+
+def body_kinematics(t: J.Jet, p: WalkerParams, geo: Geometry, pelvis_xy: J.Jet, feet: dict,
+                    z_shift: float = 0.0, strict: bool = True) -> Kinematics:
+    """All segment poses for a given pelvis horizontal path (the solve provides it)."""
+    w = 2 * np.pi / p.stride_time
+    h = p.height
+    # pelvis: anterior tilt 10° ± 2°, obliquity ±4°, rotation ±4° (right-side phase = left + π)
+    tilt = J.fourier(t, w, [np.deg2rad(10.0), (0.0, 0.0), (np.deg2rad(2.0), 0.0)])
+    obl = J.fourier(t, w, [0.0, (0.0, np.deg2rad(-4.0))])
+    yaw = J.fourier(t, w, [0.0, (np.deg2rad(4.0), 0.0)])
+    R_p = cardan("zxy", yaw, obl, tilt)
+    z0 = 0.50 * h + z_shift
+    z = J.fourier(t, w, [z0, (0.0, 0.0), (-0.008 * h, 0.0)])   # lowest in double support
+    origin_p = J.stack([pelvis_xy[..., 0], pelvis_xy[..., 1], z], -1)
+    R, O = {"pelvis": R_p}, {"pelvis": origin_p}
+    reach = 0.0
+    # trunk: lean 4°, counter-rotation, small lateral flexion; head keeps nearly level
+    R_t = J.matmul(R_p, cardan("zxy", -1.3 * yaw, -0.5 * obl, -0.4 * tilt + np.deg2rad(-2.0)))
+    R["trunk"], O["trunk"] = R_t, apply(R_p, origin_p, geo.lumbar)
+    R_h = J.matmul(R_t, cardan("zxy", 0.6 * yaw, 0.3 * obl, J.const(np.full(t.shape, np.deg2rad(-2.0)))))
+    R["head"], O["head"] = R_h, apply(R_t, O["trunk"], geo.neck)
+    for side, sg in (("left", "_l"), ("right", "_r")):
+        ph = 0.0 if side == "left" else np.pi
+        fp = feet[side]
+        hip = apply(R_p, origin_p, geo.hjc[side])
+        R_th, R_sh, knee, ell = leg_ik(hip, fp.ankle, fp.R, geo.lengths["thigh"], geo.lengths["shank"],
+                                       strict=strict)
+        reach = max(reach, ell)
+        R["thigh" + sg], O["thigh" + sg] = R_th, hip
+        R["shank" + sg], O["shank" + sg] = R_sh, knee
+        R["foot" + sg], O["foot" + sg] = fp.R, fp.ankle
+        R["toes" + sg], O["toes" + sg] = fp.R_toes, fp.mtp
+        # arms swing opposite to the ipsilateral leg: shoulder flexion 8° ± 18°, elbow 25° ± 12°
+        flex = J.fourier(t + ph / w, w, [np.deg2rad(-8.0), (np.deg2rad(-18.0), 0.0)])
+        abd = J.const(np.full(t.shape, np.deg2rad(6.0) * (1 if side == "left" else -1)))
+        R_ua = J.matmul(R_t, cardan("yxz", flex, abd, J.const(np.zeros(t.shape))))
+        sh = apply(R_t, O["trunk"], geo.shoulder[side])
+        R["upper_arm" + sg], O["upper_arm" + sg] = R_ua, sh
+        elbow = J.fourier(t + ph / w, w, [np.deg2rad(-25.0), (np.deg2rad(-12.0), 0.0)])
+        R["forearm" + sg] = J.matmul(R_ua, rot("y", elbow))
+        O["forearm" + sg] = apply(R_ua, sh, [0, 0, -geo.lengths["upper_arm"]])
+    return Kinematics(R=R, origin=O, feet=feet, reach_max=reach)
+
+
+@dataclass
+class Dynamics:
+    com: J.Jet                # (n, 3)
+    H: np.ndarray             # (n, 3) angular momentum about the COM, kg·m²/s
+    dH: np.ndarray            # (n, 3) its derivative
+    F: np.ndarray             # (n, 3) total ground reaction, N
+    M_req: np.ndarray         # (n, 3) moment the ground must supply about the COM, N·m
+    seg_com: dict             # segment -> Jet (n, 3)
+    omega: dict               # segment -> (n, 3) angular velocity, lab frame
+    alpha: dict
+    H_seg: dict               # segment -> (n, 3) contribution to H
+
+
+def angular(R: J.Jet):
+    """ω and α (lab frame) from R, Ṙ, R̈: ω̂ = Ṙ Rᵀ, α̂ = R̈ Rᵀ − ω̂²."""
+    Rt = np.swapaxes(R.v, -1, -2)
+    W = R.d @ Rt
+    A = R.dd @ Rt - W @ W
+    w = np.stack([W[..., 2, 1], W[..., 0, 2], W[..., 1, 0]], -1)
+    a = np.stack([A[..., 2, 1], A[..., 0, 2], A[..., 1, 0]], -1)
+    return w, a
+
+
+def dynamics(kin: Kinematics, params: dict, mass: float, ext_force: np.ndarray,
+             ext_point: np.ndarray | None) -> Dynamics:
+    seg_com, omega, alpha = {}, {}, {}
+    total = None
+    for name in SEGMENTS:
+        sp = params[name]
+        c = apply(kin.R[name], kin.origin[name], sp.com)
+        seg_com[name] = c
+        omega[name], alpha[name] = angular(kin.R[name])
+        total = c * sp.mass if total is None else total + c * sp.mass
+    com = total * (1.0 / mass)
+    H = np.zeros(com.shape)
+    dH = np.zeros(com.shape)
+    H_seg = {}
+    for name in SEGMENTS:
+        sp = params[name]
+        Rv = kin.R[name].v
+        Iw = Rv @ sp.inertia @ np.swapaxes(Rv, -1, -2)
+        r = seg_com[name].v - com.v
+        v = seg_com[name].d - com.d
+        a = seg_com[name].dd - com.dd
+        w, al = omega[name], alpha[name]
+        Iw_w = np.einsum("nij,nj->ni", Iw, w)
+        h_i = sp.mass * np.cross(r, v) + Iw_w
+        H_seg[name] = h_i
+        H += h_i
+        dH += sp.mass * np.cross(r, a) + np.einsum("nij,nj->ni", Iw, al) + np.cross(w, Iw_w)
+    F = mass * (com.dd + np.array([0.0, 0.0, G])) - ext_force
+    M_ext = np.zeros_like(F) if ext_point is None else np.cross(ext_point - com.v, ext_force)
+    return Dynamics(com=com, H=H, dH=dH, F=F, M_req=dH - M_ext, seg_com=seg_com, omega=omega,
+                    alpha=alpha, H_seg=H_seg)
+
+
+# ------------------------------------------------------------------------------ the solve
+
+def _spectral_d2(n: int, period: float) -> np.ndarray:
+    """Second-derivative matrix of the periodic trigonometric interpolant on n points."""
+    k = np.fft.fftfreq(n, d=1.0 / n)
+    if n % 2 == 0:
+        k[n // 2] = 0.0                              # drop the Nyquist term: keep it real
+    eig = -(2 * np.pi * k / period) ** 2
+    eye = np.eye(n)
+    return np.real(np.fft.ifft(eig[:, None] * np.fft.fft(eye, axis=0), axis=0))
+
+
+def _trig_eval(values: np.ndarray, period: float, t: np.ndarray, t_grid0: float) -> J.Jet:
+    """The periodic trigonometric interpolant of ``values`` (grid from t_grid0 over one
+    period) and its two derivatives at times ``t`` (exact for the interpolant)."""
+    n = len(values)
+    c = np.fft.rfft(values) / n
+    k = np.arange(len(c))
+    if n % 2 == 0:
+        c[-1] = 0.0
+    keep = np.abs(c) > 1e-14 * np.abs(c).max(initial=0.0)   # negligible harmonics add < 1e-14
+    c, k = c[keep], k[keep]
+    wk = 2 * np.pi * k / period
+    ph = np.exp(1j * np.outer(t - t_grid0, wk))     # (m, K)
+    scale = np.where(k == 0, 1.0, 2.0)
+    v = np.real(ph @ (c * scale))
+    d = np.real(ph @ (c * scale * 1j * wk))
+    dd = np.real(ph @ (c * scale * -(wk ** 2)))
+    return J.Jet(v, d, dd)
+
+
+@dataclass
+class Walk:
+    """A generated walk: kinematics, dynamics and foot loads at times ``t``."""
+    params: WalkerParams
+    geo: Geometry
+    inertia: dict
+    t: np.ndarray
+    kin: Kinematics
+    dyn: Dynamics
+    foot_force: dict          # side -> (n, 3) N
+    foot_cop: dict            # side -> (n, 3) m (NaN when unloaded)
+    foot_free_moment: dict    # side -> (n,) N·m about +z
+    weight_shift: np.ndarray  # (n,) share of the vertical load on the left foot
+    cop_correction: np.ndarray  # (n, 3) δ: how far the COPs had to move from the nominal paths
+    ext_force: np.ndarray
+    pelvis_coeffs: dict = field(default_factory=dict)
+
+    @property
+    def events(self) -> dict:
+        out = {}
+        for side, fp in self.kin.feet.items():
+            sel = lambda a: a[(a >= self.t[0]) & (a <= self.t[-1])]  # noqa: E731
+            out[side] = {"foot_strike": sel(fp.strikes), "foot_off": sel(fp.offs)}
+        return out
+
+
+def _loads(t: np.ndarray, p: WalkerParams, feet: dict, dyn: Dynamics):
+    """Share the total ground reaction between the feet; COPs and free moments.
+
+    Single support: the stance foot takes everything. Double support: the leading foot (the
+    one that struck last, i.e. with the smaller stance phase) takes G = S5(u), u running 0 → 1
+    from its heel strike to the other foot's toe off; the trailing foot takes 1 − G.
+    """
+    n = len(t)
+    T, ts = p.stride_time, p.stance_fraction * p.stride_time
+    sl, sr = feet["left"].stance_s, feet["right"].stance_s
+    in_l, in_r = feet["left"].in_stance, feet["right"].in_stance
+    both = in_l & in_r
+    lead_left = both & (np.nan_to_num(sl, nan=9) < np.nan_to_num(sr, nan=9))
+    s_lead = np.where(lead_left, sl, sr)
+    u = np.clip(np.nan_to_num(s_lead) * ts / (ts - 0.5 * T), 0.0, 1.0)
+    g = 6 * u ** 5 - 15 * u ** 4 + 10 * u ** 3
+    w_l = np.where(in_l & ~in_r, 1.0, 0.0)
+    w_l = np.where(both, np.where(lead_left, g, 1.0 - g), w_l)
+    w = {"left": w_l, "right": np.where(in_r, 1.0 - w_l, 0.0)}
+    F = dyn.F
+    com = dyn.com.v
+    # net COP from the moment balance (floor z = 0): exact
+    fz = F[:, 2]
+    dz = -com[:, 2]
+    px = com[:, 0] + (dz * F[:, 0] - dyn.M_req[:, 1]) / fz
+    py = com[:, 1] + (dyn.M_req[:, 0] + dz * F[:, 1]) / fz
+    P = np.column_stack([px, py, np.zeros(n)])
+    d = P - com
+    T_total = dyn.M_req[:, 2] - (d[:, 0] * F[:, 1] - d[:, 1] * F[:, 0])
+    nominal = sum(np.nan_to_num(feet[k].nominal_cop) * w[k][:, None] for k in ("left", "right"))
+    delta = P - nominal
+    delta[:, 2] = 0.0
+    out_f, out_c, out_t = {}, {}, {}
+    for k in ("left", "right"):
+        out_f[k] = F * w[k][:, None]
+        c = feet[k].nominal_cop + delta
+        c[w[k] <= 0] = np.nan
+        out_c[k] = c
+        out_t[k] = T_total * w[k]
+    return out_f, out_c, out_t, w["left"], delta, nominal
+
+
+def generate_walk(p: WalkerParams, *, duration: float, rate: float, t0: float = 0.0,
+                  slip: SlipSpec | None = None, pull: Pull | None = None,
+                  iterations: int = 8, x_start: float = 0.0, knee_margin_deg: float | None = None,
+                  cop_share: float = 0.6, solve_rate: float | None = None) -> Walk:
+    """Generate a walk of ``duration`` s sampled at ``rate`` Hz (whole strides are generated
+    and the pelvis solve treats the trial as one period in the walker's moving frame).
+
+    With a ``pull``, the unperturbed walk is converged first and the pull brought in over four
+    iterations (continuation). The walker resists it partly with its ankles: a share
+    ``cop_share`` of the COP displacement the pull would cause is let happen (the COP moves
+    forward under the foot), the rest is taken up by the pelvis path. A slip is brought in the
+    same way. The pelvis is set to leave 8° of knee flexion at the longest leg, and lowered
+    further during a pull or slip until ``knee_margin_deg`` (default 10°) is left.
+    """
+    geo = geometry(p)
+    params = inertia(p, geo)
+    mass = sum(sp.mass for sp in params.values())
+    T = p.stride_time
+    n_str = int(np.ceil(duration / T))
+    period = n_str * T
+    # the pelvis path is a trigonometric polynomial, exact at any output rate; a grid coarser
+    # than the output lets the COP stray further from the nominal path (50 Hz: 14 mm, 100: 2 mm)
+    n_grid = int(round(period * (solve_rate or rate)))
+    tg = t0 + np.arange(n_grid) * (period / n_grid)
+    t = J.time_jet(tg)
+    v = 0.0 if p.treadmill else p.speed
+    feet = {"left": foot_path(t, p, geo, "left", x0=x_start, t0=t0, slip=slip),
+            "right": foot_path(t, p, geo, "right", x0=x_start + 0.5 * (0 if p.treadmill else p.stride_length),
+                               t0=t0 + 0.5 * T, slip=slip)}
+    # initial pelvis path: over the feet (the mean of their nominal COP paths in the walker's
+    # moving frame; the pelvis origin lies ~5 cm ahead of the COM), at the walking speed
+    cops = np.concatenate([feet[k].nominal_cop[:, 0] - v * (tg - t0) for k in ("left", "right")])
+    x = v * (tg - t0) + np.nanmean(cops) + 0.05
+    y = np.zeros(n_grid)
+    D2 = _spectral_d2(n_grid, period)
+    ext_full = pull.at(tg) if pull is not None else np.zeros((n_grid, 3))
+    special = pull is not None or slip is not None
+    margin = knee_margin_deg if knee_margin_deg is not None else 10.0
+    z_shift = 0.0
+    n_it = iterations + (8 if special else 0)
+    for it in range(n_it):
+        ramp = float(np.clip((it - 2) / 4, 0.0, 1.0)) if special else 1.0
+        ext = ramp * ext_full
+        if slip is not None:        # continuation: the slip grows to its full distance
+            s_it = replace(slip, distance=ramp * slip.distance)
+            feet = {"left": foot_path(t, p, geo, "left", x0=x_start, t0=t0, slip=s_it),
+                    "right": foot_path(t, p, geo, "right", x0=x_start + 0.5 * (0 if p.treadmill else p.stride_length),
+                                       t0=t0 + 0.5 * T, slip=s_it)}
+        xs = _trig_eval(x - v * (tg - t0), period, tg, t0) + J.Jet(v * (tg - t0), np.full(n_grid, v), np.zeros(n_grid))
+        ys = _trig_eval(y, period, tg, t0)
+        kin = body_kinematics(t, p, geo, J.stack([xs, ys], -1), feet, z_shift, strict=False)
+        point = apply(kin.R["trunk"], kin.origin["trunk"], pull.point).v if pull is not None else None
+        dyn = dynamics(kin, params, mass, ext, point)
+        f, c, tq, wl, delta, nominal = _loads(tg, p, feet, dyn)
+        com = dyn.com
+        cxy = com.v[:, :2] - np.column_stack([xs.v, ys.v])
+        cdd = com.dd[:, :2] - np.column_stack([xs.dd, ys.dd])
+        fz = dyn.F[:, 2]
+        beta = com.v[:, 2] * mass / fz
+        A = np.eye(n_grid) - beta[:, None] * D2
+        target = nominal.copy()
+        if pull is not None:        # the share of the pull's COP displacement the ankles allow
+            M_ext = dyn.dH - dyn.M_req
+            target[:, 0] += cop_share * (com.v[:, 2] * ext[:, 0] + M_ext[:, 1]) / fz
+            target[:, 1] += cop_share * (com.v[:, 2] * ext[:, 1] - M_ext[:, 0]) / fz
+        rhs_x = target[:, 0] - cxy[:, 0] + beta * cdd[:, 0] - com.v[:, 2] * ext[:, 0] / fz + dyn.M_req[:, 1] / fz
+        rhs_y = target[:, 1] - cxy[:, 1] + beta * cdd[:, 1] - com.v[:, 2] * ext[:, 1] / fz - dyn.M_req[:, 0] / fz
+        lin = v * (tg - t0)
+        # (I − β D2) x̃ = rhs − v t  (the linear ramp has no second derivative)
+        x_t = np.linalg.solve(A, rhs_x - lin)
+        y_new = np.linalg.solve(A, rhs_y)
+        x, y = x_t + lin, y_new
+        if it == 2:
+            # once the horizontal path has settled: pelvis height such that the longest
+            # hip–ankle distance of the trial leaves 8° of knee flexion
+            z_shift = z_shift - (kin.reach_max - _reach(geo, 8.0))
+        elif special and it >= 6:
+            # at full strength, a pull or slip may stretch a leg further: only lower the
+            # pelvis, by the excess over `margin` degrees of knee flexion
+            z_shift = z_shift - max(0.0, kin.reach_max - _reach(geo, margin))
+    return _finish(p, geo, params, mass, t0, period, x, y, rate, duration, slip, pull, x_start, z_shift)
+
+
+def _finish(p, geo, params, mass, t0, period, x_grid, y_grid, rate, duration, slip, pull, x_start,
+            z_shift) -> Walk:
+    """Evaluate the converged walker at the output times (any rate: the pelvis path is a
+    trigonometric polynomial, so it is exact between grid points too)."""
+    n_out = int(round(duration * rate))
+    to = t0 + np.arange(n_out) / rate
+    return evaluate(p, geo, params, mass, t0, period, x_grid, y_grid, to, slip, pull, x_start, z_shift)
+
+
+def evaluate(p, geo, params, mass, t0, period, x_grid, y_grid, times, slip=None, pull=None,
+             x_start=0.0, z_shift=0.0) -> Walk:
+    v = 0.0 if p.treadmill else p.speed
+    n_grid = len(x_grid)
+    tg = t0 + np.arange(n_grid) * (period / n_grid)
+    t = J.time_jet(times)
+    xs = _trig_eval(x_grid - v * (tg - t0), period, times, t0) + \
+        J.Jet(v * (times - t0), np.full(len(times), v), np.zeros(len(times)))
+    ys = _trig_eval(y_grid, period, times, t0)
+    T = p.stride_time
+    feet = {"left": foot_path(t, p, geo, "left", x0=x_start, t0=t0, slip=slip),
+            "right": foot_path(t, p, geo, "right", x0=x_start + 0.5 * (0 if p.treadmill else p.stride_length),
+                               t0=t0 + 0.5 * T, slip=slip)}
+    kin = body_kinematics(t, p, geo, J.stack([xs, ys], -1), feet, z_shift)
+    ext = pull.at(times) if pull is not None else np.zeros((len(times), 3))
+    point = apply(kin.R["trunk"], kin.origin["trunk"], pull.point).v if pull is not None else None
+    dyn = dynamics(kin, params, mass, ext, point)
+    f, c, tq, wl, delta, _ = _loads(times, p, feet, dyn)
+    return Walk(params=p, geo=geo, inertia=params, t=times, kin=kin, dyn=dyn, foot_force=f, foot_cop=c,
+                foot_free_moment=tq, weight_shift=wl, cop_correction=delta, ext_force=ext,
+                pelvis_coeffs={"x": x_grid, "y": y_grid, "period": period, "t0": t0, "z_shift": z_shift})
+
+
+# ------------------------------------------------------------------------------ posed bodies
+
+def standing_height(geo: Geometry) -> float:
+    """Pelvis origin height (m) when standing upright with the feet flat."""
+    return geo.ankle_height + geo.lengths["thigh"] + geo.lengths["shank"] - geo.hjc["left"][2]
+
+
+def pose_kinematics(t: J.Jet, p: WalkerParams, geo: Geometry, *, pelvis_origin: J.Jet,
+                    pelvis_R: J.Jet, rel: dict) -> Kinematics:
+    """Forward kinematics: every segment from its parent and a joint rotation.
+
+    ``rel`` maps a joint name of :data:`JOINTS` to a rotation Jet (n, 3, 3) of the distal
+    segment relative to the proximal one; joints not given stay at the upright posture
+    (identity), so with ``rel = {}`` the body stands with every segment frame parallel to the
+    pelvis frame.
+    """
+    n = t.shape
+    eye = J.const(np.broadcast_to(np.eye(3), n + (3, 3)))
+    L = geo.lengths
+    R, O = {"pelvis": pelvis_R}, {"pelvis": pelvis_origin}
+    local_origin = {
+        "trunk": geo.lumbar, "head": geo.neck,
+        "thigh_l": geo.hjc["left"], "thigh_r": geo.hjc["right"],
+        "shank_l": [0, 0, -L["thigh"]], "shank_r": [0, 0, -L["thigh"]],
+        "foot_l": [0, 0, -L["shank"]], "foot_r": [0, 0, -L["shank"]],
+        "toes_l": geo.mtp, "toes_r": geo.mtp,
+        "upper_arm_l": geo.shoulder["left"], "upper_arm_r": geo.shoulder["right"],
+        "forearm_l": [0, 0, -L["upper_arm"]], "forearm_r": [0, 0, -L["upper_arm"]],
+    }
+    joint_of = {d: j for j, (_, d) in JOINTS.items()}
+    for seg in SEGMENTS[1:]:
+        parent = PARENT[seg]
+        rj = rel.get(joint_of[seg], eye)
+        R[seg] = J.matmul(R[parent], rj)
+        O[seg] = apply(R[parent], O[parent], local_origin[seg])
+    return Kinematics(R=R, origin=O, feet={})
+
+
+def joint_rotation(flex: J.Jet, abd: J.Jet, rot_: J.Jet, *, side: str = "left",
+                   hanging: bool = True) -> J.Jet:
+    """Rotation of a distal segment: flexion about y, then ab/adduction about x, then axial
+    rotation about z (mobile axes). For a segment hanging from its joint (legs, arms),
+    flexion moves its distal end forward; abduction moves it laterally."""
+    sgn = 1.0 if side == "left" else -1.0
+    f = -flex if hanging else flex
+    return cardan("yxz", f, sgn * abd, sgn * rot_)
