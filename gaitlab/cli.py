@@ -2,7 +2,7 @@
 
     gaitlab inspect FILE [--json]          what a C3D or pressure file holds, and its problems
     gaitlab run PATH --out OUT [...]       run a pipeline on a C3D file, a session, or a batch
-    gaitlab synth --out DIR [--seed N]     write a small synthetic session
+    gaitlab synth --out DIR [--seed N] [--treadmill]   write a synthetic session and its truth
     gaitlab demo [--out DIR]               synthesise a session (or use a real file) and run it
 
 Exit codes: 0 ok, 1 some trials failed, 2 usage or input error. Bad input never shows a
@@ -89,8 +89,12 @@ def _run(args) -> int:
 
 
 def _synth(args) -> int:
-    from .synth import write_demo_session
-    folder = write_demo_session(args.out, seed=args.seed)
+    import time
+    from .synth import write_session
+    t0 = time.perf_counter()
+    folder = write_session(args.out, seed=args.seed, treadmill=args.treadmill)
+    print(f"synthetic session written in {time.perf_counter() - t0:.1f} s "
+          f"(truth in {Path(folder) / 'truth'})", file=sys.stderr)
     print(folder)
     return EXIT_OK
 
@@ -98,11 +102,13 @@ def _synth(args) -> int:
 def _demo(args) -> int:
     """Synthesise a session and run it; also run gait-raw.c3d when GAITLAB_SHARED_DATA is set."""
     from .pipeline import run
-    from .synth import write_demo_session
+    from .synth import write_session
 
     out = Path(args.out)
     say = lambda m: print(m, file=sys.stderr, flush=True)  # noqa: E731
-    folder = write_demo_session(out / "session", seed=0)
+    say("demo: writing a synthetic session (static, functional, calibration, walking, "
+        "perturbation and slip trials) ...")
+    folder = write_session(out / "session", seed=0)
     say(f"demo: synthetic session written to {folder}")
     results = run(folder, out / "results", force=True, progress=say)
     shared = os.environ.get("GAITLAB_SHARED_DATA")
@@ -134,9 +140,10 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--height", type=float, help="height in m, where the files lack it")
     s.add_argument("--force", action="store_true", help="recompute even if the outputs are up to date")
     s.set_defaults(func=_run)
-    s = sub.add_parser("synth", help="write a small synthetic session with known answers")
+    s = sub.add_parser("synth", help="write a synthetic session with its known answers (truth/)")
     s.add_argument("--out", required=True)
     s.add_argument("--seed", type=int, default=0)
+    s.add_argument("--treadmill", action="store_true", help="a split-belt treadmill session")
     s.set_defaults(func=_synth)
     s = sub.add_parser("demo", help="synthesise a session and run the pipeline on it")
     s.add_argument("--out", default="demo_out")

@@ -53,7 +53,7 @@ def film_layout(geo: Geometry, side: str, *, rows: int = 60, cols: int = 20, pit
     mx = geo.mtp[0]
     centres = {"heel": (geo.heel[0] + 0.026, 0.0), "forefoot": (mx - 0.02, 0.004 * lat),
                "hallux": (mx + 0.040, -0.022 * lat), "toes": (mx + 0.030, 0.022 * lat)}
-    sigma = {"heel": (0.016, 0.013), "forefoot": (0.010, 0.022), "hallux": (0.0065, 0.0065),
+    sigma = {"heel": (0.016, 0.013), "forefoot": (0.009, 0.022), "hallux": (0.0065, 0.0065),
              "toes": (0.005, 0.009)}
     return FilmLayout(rows, cols, pitch, T, centres, sigma, mask, xy)
 

@@ -1,10 +1,10 @@
-"""The synthetic gait lab: sessions written as real files, with their answers known.
+"""A minimal plate fixture for reader tests: feet stepping over two force plates (one type 2,
+one type 4 with a full calibration matrix, both with channel offsets, a ZERO baseline and
+noise), the raw channels generated from known wrenches (:class:`PlateTruth`).
 
-This is the first piece of it: a small walker whose feet step over two force plates (one
-type 2, one type 4 with a full calibration matrix, both with channel offsets, a ZERO
-baseline and noise). The plates' raw channels are generated from known wrenches, so what the
-reader computes can be checked against :class:`PlateTruth`. The full 13-segment walker with
-whole-body dynamics grows here (issue: the synthetic gait lab).
+It is no body model (the markers are a few points moving forward): the synthetic walker with
+whole-body dynamics is :mod:`gaitlab.synth.walker`. This fixture stays because it is small and
+fast, and isolates the plate arithmetic.
 """
 from __future__ import annotations
 
@@ -32,34 +32,15 @@ class PlateTruth:
 def plate_channels(plate_type: int, force: np.ndarray, cop: np.ndarray, tz: np.ndarray, *,
                    corners: np.ndarray, origin: np.ndarray, cal_matrix: np.ndarray | None = None,
                    moment_unit_m: float = 1e-3) -> np.ndarray:
-    """Analog channels (n, 6) a type 2 or 4 plate would record for a known lab-frame wrench.
-
-    Parameters
-    ----------
-    force : (n, 3) N, lab frame, on the body. cop : (n, 3) m, lab frame (NaN → no load).
-    tz : (n,) N·m, free moment about the lab vertical.
-    corners : (4, 3) m, lab frame, C3D order. origin : (3,) m, plate frame, z < 0.
-    cal_matrix : (6, 6), type 4: the channels are ``inv(cal_matrix) @ [F; M]`` (F in N, M in
-        N·``moment_unit_m``).
-    moment_unit_m : float
-        Length unit of the moment channels (1e-3: N·mm).
-    """
-    from ..forceplates import plate_axes
-    r = plate_axes(corners)                         # lab_from_plate rotation
+    """Analog channels (n, 6) a type 2 or 4 plate would record for a known lab-frame wrench
+    given as force (N, on the body), COP (m; NaN → no load) and free moment ``tz`` (N·m about
+    the vertical). See :func:`gaitlab.synth.session.wrench_channels`, which this wraps."""
+    from .session import wrench_channels
     centre = corners.mean(axis=0)
-    f_p = force @ r
-    c = np.nan_to_num(cop - centre) @ r
-    c[:, 2] = 0.0
-    t_p = np.zeros_like(f_p)
-    t_p[:, 2] = (np.column_stack([np.zeros_like(tz), np.zeros_like(tz), tz]) @ r)[:, 2]
-    m_s = np.cross(c, f_p) + t_p                    # about the surface centre
-    m_o = m_s - np.cross(f_p, origin)               # about the transducer origin
-    wrench = np.column_stack([f_p, m_o / moment_unit_m])
-    if plate_type == 2:
-        return wrench
-    if plate_type == 4:
-        return wrench @ np.linalg.inv(cal_matrix).T
-    raise ValueError("plate_channels writes types 2 and 4")
+    m = np.cross(np.nan_to_num(cop) - centre, force)
+    m[:, 2] += tz
+    return wrench_channels(plate_type, force, m, corners=corners, origin=origin,
+                           cal_matrix=cal_matrix, moment_unit_m=moment_unit_m)
 
 
 def _stance_force(s: np.ndarray, mass: float) -> np.ndarray:

@@ -314,6 +314,7 @@ def write_session(folder: str | os.PathLike, *, seed: int = 0, treadmill: bool =
             pressure[side] = fname
         truth_arrays = dict(truth_arrays)
         truth_arrays["markers_clean"] = clean
+        truth_arrays["marker_labels"] = np.array(labels)
         truth_arrays["marker_gaps"] = gap_mask
         np.savez_compressed(tdir / f"{name}.npz", **truth_arrays)
         trials_toml.append((name, f"{name}.c3d", kind, pressure))
@@ -364,8 +365,9 @@ def write_session(folder: str | os.PathLike, *, seed: int = 0, treadmill: bool =
             c[:, 2] = 0.0
             foot_cop[side] = c
             foot_tz[side] = np.zeros(len(ta))
+        # the subject stands on the plate from the first frame: the lab zeroed it before
         vals, labs, uns, plates, ptruth = _plates_from_feet(ta, foot_force, foot_cop, foot_tz, layout, rng, lab,
-                                                             baseline=not treadmill)
+                                                             baseline=False)
         analog = Analogs(tuple(labs), vals, tuple(uns), lab.analog_rate)
         arrays = {"time": times, "R": np.stack([kin.R[s].v for s in SEGMENTS], 1),
                   "origin": np.stack([kin.origin[s].v for s in SEGMENTS], 1), "com": dyn.com.v,
@@ -445,6 +447,10 @@ def write_session(folder: str | os.PathLike, *, seed: int = 0, treadmill: bool =
             wf = evaluate(p, geo, segp, mass, c["t0"], c["period"], c["x"], c["y"], tf, slip, pull, 0.0, c["z_shift"])
             film_objs = {side: _film(wf, side, geo, lab, film_layout(geo, side)) for side in ("left", "right")}
             films_truth[name] = {"lag_s": lab.film_lag, "gain": lab.film_gain}
+            arrays["film_time"] = tf
+            for side in ("left", "right"):
+                arrays[f"film_fz_{side}"] = np.nan_to_num(wf.foot_force[side][:, 2])
+                arrays[f"film_cop_{side}"] = wf.foot_cop[side]
         write_trial(name, kind, w.kin, w.t, analog, plates, _events_of(w), arrays, films=film_objs, gaps=gaps)
         plate_metrics(name, ptruth)
         metrics.extend(_spatiotemporal(w, p, name))

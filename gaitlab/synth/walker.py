@@ -54,8 +54,8 @@ class WalkerParams:
     mass: float = 70.0
     height: float = 1.75
     sex: str = "female"
-    speed: float = 1.30                 # m/s (overground; belt speed on a treadmill)
-    cadence: float = 110.0              # steps/min
+    speed: float = 1.25                 # m/s (overground; belt speed on a treadmill)
+    cadence: float = 116.0              # steps/min
     step_width: float = 0.10            # m, between heel centres
     stance_fraction: float = 0.60
     toe_out_deg: float = 6.0

@@ -1,0 +1,258 @@
+"""The synthetic lab's own physics, checked on the files it wrote, read back independently
+(ezc3d directly for C3D, the Tekscan reader for films) against the truth it stored."""
+from __future__ import annotations
+
+import csv
+import hashlib
+import json
+
+import numpy as np
+import pytest
+
+from gaitlab.synth import LabConfig, write_session
+from gaitlab.synth.walker import JOINTS, SEGMENTS
+
+NOISE_FREE = LabConfig(marker_noise=0.0, plate_noise=0.0, gap_markers=0)
+G = 9.81
+
+
+@pytest.fixture(scope="module")
+def overground(tmp_path_factory):
+    return write_session(tmp_path_factory.mktemp("og"), seed=1, lab=NOISE_FREE)
+
+
+@pytest.fixture(scope="module")
+def treadmill(tmp_path_factory):
+    return write_session(tmp_path_factory.mktemp("tm"), seed=2, treadmill=True,
+                         lab=LabConfig(marker_noise=0.0, plate_noise=0.0, gap_markers=0, n_walks=1))
+
+
+def _truth(folder, trial):
+    return np.load(folder / "truth" / f"{trial}.npz")
+
+
+def _meta(folder):
+    return json.loads((folder / "truth" / "truth.json").read_text())
+
+
+def _ezc3d_plates(path):
+    import ezc3d
+    c = ezc3d.c3d(str(path), extract_forceplat_data=True)
+    out = []
+    for pf in c["data"]["platform"]:
+        f = pf["force"].T
+        cop = pf["center_of_pressure"].T * 1e-3
+        tz = pf["Tz"].T * 1e-3
+        out.append((f, cop, tz))
+    return out
+
+
+def test_deterministic(tmp_path):
+    """Same seed, byte-identical files (every file of the session and its truth)."""
+    small = LabConfig(n_walks=1)
+    a = write_session(tmp_path / "a", seed=7, lab=small, special_trials=False)
+    b = write_session(tmp_path / "b", seed=7, lab=small, special_trials=False)
+    files = sorted(p.relative_to(a) for p in a.rglob("*") if p.is_file())
+    assert len(files) > 15
+    for f in files:
+        ha = hashlib.sha256((a / f).read_bytes()).hexdigest()
+        hb = hashlib.sha256((b / f).read_bytes()).hexdigest()
+        assert ha == hb, f
+
+
+def test_treadmill_plates_carry_body_weight_over_strides(treadmill):
+    """Σ plate Fz averaged over whole strides equals m·g within 0.5 % (issue); read with ezc3d."""
+    meta = _meta(treadmill)
+    z = _truth(treadmill, "walk01")
+    strikes = z["event_left_foot_strike"]
+    plates = _ezc3d_plates(treadmill / "walk01.c3d")
+    fz = sum(np.nan_to_num(f[:, 2]) for f, _, _ in plates)
+    t = np.arange(len(fz)) / 1000.0
+    sel = (t >= strikes[0]) & (t < strikes[-1])
+    assert len(strikes) >= 3
+    assert abs(fz[sel].mean() / (meta["subject"]["mass_kg"] * G) - 1) < 0.005
+
+
+def test_static_trial_weight_and_cop(overground):
+    meta = _meta(overground)
+    (f, cop, _), = [p for p in _ezc3d_plates(overground / "static.c3d") if np.nanmax(p[0][:, 2]) > 100]
+    z = _truth(overground, "static")
+    assert abs(f[:, 2].mean() / (meta["subject"]["mass_kg"] * G) - 1) < 1e-5      # float32 file
+    com = z["com"][0]
+    assert np.abs(cop[:, :2] - com[:2]).max() < 1e-5                                 # COP under the COM
+
+
+def test_momentum_balance_from_plates(treadmill):
+    """dH/dt = Σ (COP − COM) × F + free moments: the plates (ezc3d) against the truth's H.
+    Within float32 file precision: 1e-5 of the range of dH/dt."""
+    z = _truth(treadmill, "walk01")
+    plates = _ezc3d_plates(treadmill / "walk01.c3d")
+    ratio = 10
+    com = z["com"]
+    total = np.zeros_like(com)
+    transition = np.zeros(len(com), bool)
+    for f, cop, tz in plates:
+        f, cop, tz = f[::ratio], cop[::ratio], tz[::ratio]
+        loaded = f[:, 2] > 1e-3                         # float32 zero of an unloaded plate
+        # ezc3d's COP of a barely loaded plate (heel strike, toe off) is ill-conditioned:
+        # those samples are left out of the comparison, not from the sum
+        transition |= loaded & (f[:, 2] < 20.0)
+        m = np.cross(np.nan_to_num(cop) - com, f) + tz
+        total += np.where(loaded[:, None], m, 0.0)
+    keep = ~transition
+    assert keep.mean() > 0.9
+    err = np.abs(total[keep] - z["dH"][keep]).max(axis=0)
+    assert (err < 1e-5 * np.ptp(z["dH"], axis=0)).all(), err
+
+
+def test_momentum_balance_is_exact_in_the_truth(overground):
+    """The generator's own identity, at the analog rate of every walking trial: exact."""
+    for trial in ("walk01", "perturbation", "slip"):
+        z = _truth(overground, trial)
+        total = np.zeros_like(z["com"])
+        for side in ("left", "right"):
+            f = z[f"foot_force_{side}"]
+            c = np.nan_to_num(z[f"foot_cop_{side}"])
+            total += np.cross(c - z["com"], f)
+            total[:, 2] += z[f"foot_free_moment_{side}"]
+        ext = np.zeros_like(total)
+        if trial == "perturbation":     # the pull's moment about the COM is not the ground's
+            ext = z["dH"] - total
+            on = np.abs(z["ext_force"]).sum(axis=1) > 0
+            assert (np.abs(ext[~on]) < 1e-9 * np.ptp(z["dH"])).all()
+            continue
+        assert np.abs(total - z["dH"]).max() < 1e-9 * np.ptp(z["dH"])
+        # and the total force: Σ F = m (a_G + g) with no external force
+        m = _meta(overground)["subject"]["mass_kg"]
+        F = z["foot_force_left"] + z["foot_force_right"]
+        assert np.abs(F - m * (z["com_acc"] + [0, 0, G])).max() < 1e-9 * m * G
+
+
+def test_cop_under_the_stance_foot(overground):
+    """The COP lies within the foot's outline in ≥ 95 % of loaded frames (issue), per trial."""
+    meta = _meta(overground)
+    jc = meta["joint_centres"]
+    heel_x = -0.20 * 0.152 * 1.75 - 0.012
+    toe_x = jc["mtp_l"]["in_proximal"][0] + 0.035 * 1.75
+    for trial in ("walk01", "walk02", "walk03", "perturbation", "slip"):
+        z = _truth(overground, trial)
+        for side, k in (("left", SEGMENTS.index("foot_l")), ("right", SEGMENTS.index("foot_r"))):
+            cop = z[f"foot_cop_{side}"]
+            ok = ~np.isnan(cop[:, 0])
+            R, A = z["R"][ok, k], z["origin"][ok, k]
+            loc = np.einsum("nji,nj->ni", R, cop[ok] - A)
+            inside = (loc[:, 0] >= heel_x) & (loc[:, 0] <= toe_x) & (np.abs(loc[:, 1]) <= 0.06)
+            assert inside.mean() >= 0.95, (trial, side, inside.mean())
+
+
+def test_film_totals_match_foot_force_after_lag(overground):
+    from gaitlab.io.tekscan import read_asf
+    meta = _meta(overground)
+    z = _truth(overground, "walk01")
+    lag, gain = meta["films"]["walk01"]["lag_s"], meta["films"]["walk01"]["gain"]
+    assert np.allclose(z["film_time"][0], lag)
+    for side in ("left", "right"):
+        film = read_asf(overground / f"walk01_{side[0].upper()}.asf")
+        total = film.total_force()
+        fz = z[f"film_fz_{side}"]
+        # above 5 N some sensels exceed the film's 0.1 kPa noise threshold and the film's sum is
+        # gain·Fz (4-decimal kPa values in the file: < 1e-3 N over the film); below, a film
+        # may read nothing at all, as real films do at heel strike and toe off
+        loaded = fz > 5.0
+        assert loaded.sum() > 100
+        assert np.abs(total[loaded] - gain * fz[loaded]).max() < 1e-3
+        assert (total[~loaded] <= gain * fz[~loaded] + 1e-3).all()
+
+
+def test_joint_centres_fixed_in_both_segments(overground):
+    """Each joint centre (the distal segment's origin) is fixed in the proximal segment frame
+    to machine precision, in walking (IK legs) and functional trials."""
+    meta = _meta(overground)
+    for trial in ("walk01", "slip", "func_hip", "func_shoulder", "static"):
+        z = _truth(overground, trial)
+        for j, d in meta["joint_centres"].items():
+            ip, idist = SEGMENTS.index(d["proximal"]), SEGMENTS.index(d["distal"])
+            local = np.einsum("nji,nj->ni", z["R"][:, ip], z["origin"][:, idist] - z["origin"][:, ip])
+            assert np.abs(local - d["in_proximal"]).max() < 1e-12, (trial, j)
+
+
+def test_markers_in_files_match_truth(overground):
+    import ezc3d
+    meta = _meta(overground)
+    c = ezc3d.c3d(str(overground / "walk01.c3d"))
+    labels = list(c["parameters"]["POINT"]["LABELS"]["value"])
+    z = _truth(overground, "walk01")
+    pos = np.transpose(c["data"]["points"][:3], (2, 1, 0)) * 1e-3
+    assert set(labels) == set(meta["markers"])
+    assert np.abs(pos - z["markers_clean"][:, :len(labels)]).max() < 1e-6     # float32 mm
+    # rigid clusters: ≥ 3 markers on every segment
+    per_seg = {}
+    for k, v in meta["markers"].items():
+        per_seg.setdefault(v["segment"], []).append(k)
+    assert set(per_seg) == set(SEGMENTS) and min(len(v) for v in per_seg.values()) >= 3
+
+
+def test_walker_looks_like_walking(overground):
+    """Speed 1.2–1.4 m/s, cadence 100–120 steps/min, step width ~0.1 m, arm swing, peak Fz."""
+    meta = _meta(overground)
+    z = _truth(overground, "walk01")
+    strikes_l, strikes_r = z["event_left_foot_strike"], z["event_right_foot_strike"]
+    t = z["time"]
+    sel = (t >= strikes_l[0]) & (t < strikes_l[-1])
+    speed = z["com_vel"][sel, 0].mean()
+    assert 1.2 <= speed <= 1.4
+    cadence = 120.0 / np.diff(strikes_l).mean()
+    assert 100 <= cadence <= 120
+    labels = list(z["marker_labels"])
+    heels = {s: z["markers_clean"][:, labels.index(f"{s}HEE")] for s in "LR"}
+    width = np.abs(np.median(heels["L"][:, 1]) - np.median(heels["R"][:, 1]))
+    assert 0.08 <= width <= 0.14
+    ua, tr = SEGMENTS.index("upper_arm_l"), SEGMENTS.index("trunk")
+    rel = np.einsum("nji,njk->nik", z["R"][:, tr], z["R"][:, ua])
+    swing = np.degrees(np.ptp(np.arctan2(rel[:, 0, 2], rel[:, 2, 2])))
+    assert swing > 20
+    bw = meta["subject"]["mass_kg"] * G
+    peak = (z["foot_force_left"][:, 2].max()) / bw
+    assert 1.0 < peak < 1.6
+
+
+def test_perturbation_and_slip(overground):
+    meta = _meta(overground)
+    z = _truth(overground, "perturbation")
+    on = np.abs(z["ext_force"][:, 0]) > 0
+    assert np.isclose(z["ext_force"][on, 0], 44.5).all()
+    assert abs(on.sum() / 100.0 - 0.5) <= 0.011                      # 0.5 s, at 100 Hz
+    t_on = z["time"][on][0]
+    offs = z["event_right_foot_off"]
+    assert 0 < t_on - offs[offs <= t_on].max() < 0.06                 # just after a toe off
+    s = _truth(overground, "slip")
+    spec = meta["films"]["slip"]["slip"]
+    heel = s["markers_clean"][:, list(s["marker_labels"]).index("LHEE")]
+    vel = np.gradient(heel[:, 0], 0.01)
+    t0 = meta["films"]["slip"]["onset_time_s"]
+    window = (s["time"] >= t0) & (s["time"] <= t0 + spec["duration"])
+    disp = heel[window, 0].max() - heel[window, 0].min()
+    assert abs(disp - spec["distance"]) < 0.01                        # foot flat while it slides
+    assert abs(vel[window].max() - 1.875 * spec["distance"] / spec["duration"]) < 0.02
+    rows = list(csv.DictReader(open(overground / "truth" / "truth_metrics.csv")))
+    got = {r["metric"]: float(r["value"]) for r in rows if r["trial"] == "slip"}
+    assert got["slip_distance"] == spec["distance"]
+
+
+def test_truth_metrics_match_the_pipeline(overground, tmp_path):
+    """The pipeline's data-quality metrics on the written files equal the truth's exact values
+    (peak plate force within the float32 file precision, durations and gap fractions exactly)."""
+    from gaitlab.pipeline import run
+    [res] = run(overground, tmp_path / "out")
+    assert not res.failed
+    got = {(r["trial"], r["metric"]): float(r["value"])
+           for r in csv.DictReader(open(res.out / "metrics.csv"))}
+    truth = list(csv.DictReader(open(overground / "truth" / "truth_metrics.csv")))
+    assert list(truth[0]) == ["subject", "session", "trial", "side", "cycle", "metric", "value", "unit"]
+    checked = 0
+    for r in truth:
+        key = (r["trial"], r["metric"])
+        if key in got and r["metric"].startswith(("peak_vertical_force", "trial_duration", "marker_gap")):
+            assert abs(got[key] - float(r["value"])) <= 1e-3 + 1e-6 * abs(float(r["value"])), key
+            checked += 1
+    assert checked >= 30
