@@ -69,13 +69,27 @@ def bench_pressure(tmp: Path) -> dict:
             "read_s": round(_median_time(lambda: read_asf(path), repeats=3), 3)}
 
 
+def bench_synth(tmp: Path) -> dict:
+    """Writing the default synthetic session (15 trials, films, truth), and one 4-stride walk."""
+    from gaitlab.synth import write_session
+    from gaitlab.synth.walker import WalkerParams, generate_walk
+    t0 = time.perf_counter()
+    write_session(tmp / "syn", seed=0)
+    full = time.perf_counter() - t0
+    p = WalkerParams()
+    walk = _median_time(lambda: generate_walk(p, duration=4 * p.stride_time, rate=100.0), repeats=3)
+    size = sum(f.stat().st_size for f in (tmp / "syn").rglob("*") if f.is_file())
+    return {"case": "synthetic session (default) and one 4-stride walk at 100 Hz",
+            "session_s": round(full, 2), "session_mb": round(size / 2**20, 1), "walk_s": round(walk, 3)}
+
+
 def main() -> None:
     with tempfile.TemporaryDirectory() as d:
         tmp = Path(d)
         results = {"machine": {"cpus": os.cpu_count(), "python": platform.python_version(),
                                "platform": platform.platform()},
                    "when": time.strftime("%Y-%m-%dT%H:%M:%S"),
-                   "cases": [bench_read(tmp), bench_inspect(tmp), bench_pressure(tmp)]}
+                   "cases": [bench_read(tmp), bench_inspect(tmp), bench_pressure(tmp), bench_synth(tmp)]}
     out = HERE / "results" / "foundation.json"
     out.write_text(json.dumps(results, indent=2) + "\n")
     print(json.dumps(results, indent=2))

@@ -420,11 +420,12 @@ def write_session(folder: str | os.PathLike, *, seed: int = 0, treadmill: bool =
     standing("calibration", "calibration", 3.0, films_fn=cal_films)
 
     # ---- walks
-    def walk_trial(name, kind, strides, *, slip=None, pull=None, films=True, gaps=True):
-        dur = strides * p.stride_time
-        w = generate_walk(p, duration=dur, rate=lab.point_rate, slip=slip, pull=pull)
+    def walk_trial(name, kind, strides, *, slip=None, pull=None, films=True, gaps=True, pw=None):
+        pw = pw or p
+        dur = strides * pw.stride_time
+        w = generate_walk(pw, duration=dur, rate=lab.point_rate, slip=slip, pull=pull)
         c = w.pelvis_coeffs
-        wa = evaluate(p, geo, segp, mass, c["t0"], c["period"], c["x"], c["y"],
+        wa = evaluate(pw, geo, segp, mass, c["t0"], c["period"], c["x"], c["y"],
                       np.arange(int(round(dur * lab.point_rate)) * ratio) / lab.analog_rate,
                       slip, pull, 0.0, c["z_shift"])
         vals, labs, uns, plates, ptruth = _plates_from_feet(wa.t, wa.foot_force, wa.foot_cop,
@@ -444,7 +445,7 @@ def write_session(folder: str | os.PathLike, *, seed: int = 0, treadmill: bool =
         if films:
             n_f = int(np.floor((dur - lab.film_lag) * lab.film_rate))
             tf = lab.film_lag + np.arange(n_f) / lab.film_rate
-            wf = evaluate(p, geo, segp, mass, c["t0"], c["period"], c["x"], c["y"], tf, slip, pull, 0.0, c["z_shift"])
+            wf = evaluate(pw, geo, segp, mass, c["t0"], c["period"], c["x"], c["y"], tf, slip, pull, 0.0, c["z_shift"])
             film_objs = {side: _film(wf, side, geo, lab, film_layout(geo, side)) for side in ("left", "right")}
             films_truth[name] = {"lag_s": lab.film_lag, "gain": lab.film_gain}
             arrays["film_time"] = tf
@@ -453,10 +454,13 @@ def write_session(folder: str | os.PathLike, *, seed: int = 0, treadmill: bool =
                 arrays[f"film_cop_{side}"] = wf.foot_cop[side]
         write_trial(name, kind, w.kin, w.t, analog, plates, _events_of(w), arrays, films=film_objs, gaps=gaps)
         plate_metrics(name, ptruth)
-        metrics.extend(_spatiotemporal(w, p, name))
+        metrics.extend(_spatiotemporal(w, pw, name))
         return w
 
-    walks = [walk_trial(f"walk{k + 1:02d}", "walk", lab.walk_strides) for k in range(lab.n_walks)]
+    # several walks at slightly different speeds (cadence kept), as a subject varies
+    speeds = [p.speed + 0.05 * (k - (lab.n_walks - 1) / 2) for k in range(lab.n_walks)]
+    walks = [walk_trial(f"walk{k + 1:02d}", "walk", lab.walk_strides, pw=replace(p, speed=v))
+             for k, v in enumerate(speeds)]
     if special_trials and not treadmill:
         T = p.stride_time
         t_off = 2 * T + 0.5 * T + p.stance_fraction * T - T   # a right toe off in stride 2
