@@ -83,13 +83,38 @@ def bench_synth(tmp: Path) -> dict:
             "session_s": round(full, 2), "session_mb": round(size / 2**20, 1), "walk_s": round(walk, 3)}
 
 
+def bench_tracking(tmp: Path) -> dict:
+    """SVD tracking of a 60 s, 200 Hz trial with all 15 segments (86 markers)."""
+    import json
+    import numpy as np
+    from gaitlab.synth.markers import marker_set
+    from gaitlab.synth.walker import WalkerParams, generate_walk, geometry
+    from gaitlab.tracking import track
+    from gaitlab.trial import Markers
+    p = WalkerParams()
+    w = generate_walk(p, duration=60.0, rate=200.0)
+    mset = marker_set(geometry(p), p.height)
+    labels = tuple(mset)
+    pos = np.stack([w.kin.origin[s].v + np.einsum("nij,j->ni", w.kin.R[s].v, loc)
+                    for s, loc in (mset[k] for k in labels)], axis=1)
+    pos += np.random.default_rng(0).normal(0, 5e-4, pos.shape)
+    mk = Markers(labels, pos, 200.0)
+    clusters = {}
+    for k, (s, loc) in mset.items():
+        clusters.setdefault(s, {})[k] = loc
+    secs = _median_time(lambda: track(mk, clusters), repeats=3)
+    return {"case": "track 60 s at 200 Hz, 15 segments, 86 markers", "frames": mk.n_frames,
+            "track_s": round(secs, 3)}
+
+
 def main() -> None:
     with tempfile.TemporaryDirectory() as d:
         tmp = Path(d)
         results = {"machine": {"cpus": os.cpu_count(), "python": platform.python_version(),
                                "platform": platform.platform()},
                    "when": time.strftime("%Y-%m-%dT%H:%M:%S"),
-                   "cases": [bench_read(tmp), bench_inspect(tmp), bench_pressure(tmp), bench_synth(tmp)]}
+                   "cases": [bench_read(tmp), bench_inspect(tmp), bench_pressure(tmp), bench_synth(tmp),
+                             bench_tracking(tmp)]}
     out = HERE / "results" / "foundation.json"
     out.write_text(json.dumps(results, indent=2) + "\n")
     print(json.dumps(results, indent=2))

@@ -1,0 +1,192 @@
+"""Segment tracking: rigid-body poses from marker clusters by SVD (Söderkvist & Wedin 1993;
+Challis 1995), batched over frames (METHODS.md §2).
+
+For a cluster with reference positions a_i (in the segment's reference frame) and measured
+positions b_i (lab frame) in one frame:
+H = Σ w_i (b_i − b̄)(a_i − ā)ᵀ = U S Vᵀ, R = U diag(1, 1, det(U Vᵀ)) Vᵀ, t = b̄ − R ā, and the
+residual ε = sqrt(Σ w_i ‖R a_i + t − b_i‖² / Σ w_i). A frame needs at least three visible,
+non-collinear markers, else its pose is NaN.
+
+Frames: the pose maps the segment's reference frame into the lab, ``p_lab = R p_ref + t``.
+With references taken from a static trial in the lab frame (:func:`reference_from_static`),
+the reference frame is the static trial's lab frame shifted to the cluster centroid; the
+anatomical frame (ISB axes mapped into the lab frame: x anterior, y left, z proximal) is
+related to it by a constant transform the joints stage provides.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .frames import Transform
+from .trial import Markers
+
+__all__ = ["fit_poses", "SegmentPoses", "track", "reference_from_static", "PoseFit"]
+
+#: a marker further than this from its rigid-body fit (m) is dropped for that frame and the
+#: pose refitted (swapped or artefact-laden marker)
+OUTLIER_M = 0.01
+#: tracking residual above which a frame is flagged (METHODS.md §2: 5 mm)
+FLAG_RESIDUAL_M = 0.005
+
+
+@dataclass(frozen=True)
+class PoseFit:
+    """Batch fit of one cluster: rotation (n, 3, 3), translation (n, 3) m, residual (n,) m,
+    deviation (n, k) m of each marker from the fit (NaN where not used)."""
+    rotation: np.ndarray
+    translation: np.ndarray
+    residual: np.ndarray
+    deviation: np.ndarray
+
+
+def fit_poses(measured: np.ndarray, reference: np.ndarray, weights: np.ndarray | None = None) -> PoseFit:
+    """Least-squares rigid transforms of a marker cluster, all frames at once.
+
+    Parameters
+    ----------
+    measured : ndarray, shape (n_frames, k, 3), m, lab frame; NaN where a marker is not seen
+    reference : ndarray, shape (k, 3), m, segment reference frame
+    weights : ndarray, shape (k,) or (n_frames, k), optional
+        Marker weights (default 1); zero or NaN markers are ignored in that frame.
+
+    Returns
+    -------
+    PoseFit
+    """
+    b = np.asarray(measured, float)
+    a = np.asarray(reference, float)
+    n, k, _ = b.shape
+    w = np.ones((n, k)) if weights is None else np.broadcast_to(np.asarray(weights, float), (n, k)).copy()
+    w = np.where(np.isnan(b).any(axis=2), 0.0, w)
+    sw = w.sum(axis=1)
+    enough = (w > 0).sum(axis=1) >= 3
+    bz = np.nan_to_num(b)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        b_bar = (w[..., None] * bz).sum(axis=1) / sw[:, None]
+        a_bar = (w[..., None] * a[None]).sum(axis=1) / sw[:, None]
+    db = bz - b_bar[:, None, :]
+    da = a[None] - a_bar[:, None, :]
+    H = np.einsum("nk,nki,nkj->nij", w, db, da)
+    H = np.nan_to_num(H)
+    U, S, Vt = np.linalg.svd(H)
+    d = np.sign(np.linalg.det(U @ Vt))
+    D = np.zeros((n, 3, 3))
+    D[:, 0, 0] = 1.0
+    D[:, 1, 1] = 1.0
+    D[:, 2, 2] = d
+    R = U @ D @ Vt
+    t = b_bar - np.einsum("nij,nj->ni", R, a_bar)
+    # collinear (or too few) markers: the second singular value vanishes
+    scale = np.maximum(S[:, 0], 1e-300)
+    degenerate = ~enough | (S[:, 1] / scale < 1e-8)
+    R[degenerate] = np.nan
+    t[degenerate] = np.nan
+    pred = np.einsum("nij,kj->nki", R, a) + t[:, None, :]
+    dev = np.linalg.norm(pred - b, axis=2)
+    dev = np.where(w > 0, dev, np.nan)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        res = np.sqrt(np.nansum(w * np.nan_to_num(dev) ** 2, axis=1) / sw)
+    res[degenerate] = np.nan
+    return PoseFit(R, t, res, dev)
+
+
+def reference_from_static(static: Markers, labels) -> np.ndarray:
+    """Reference cluster geometry (k, 3) m from a static trial: the mean position of each
+    marker over the frames where the whole cluster is seen, relative to the cluster centroid."""
+    pos = static.select(labels).positions
+    full = ~np.isnan(pos).any(axis=(1, 2))
+    if full.sum() < 1:
+        raise ValueError(f"no static frame sees all of {list(labels)}")
+    mean = pos[full].mean(axis=0)
+    return mean - mean.mean(axis=0)
+
+
+@dataclass(frozen=True, eq=False)
+class SegmentPoses:
+    """Poses of tracked segments.
+
+    Attributes
+    ----------
+    segments : tuple of str
+    rotation : ndarray, shape (n_frames, n_segments, 3, 3)
+        Segment reference frame → lab.
+    origin : ndarray, shape (n_frames, n_segments, 3), m, lab frame
+    residual : ndarray, shape (n_frames, n_segments), m
+        RMS distance of the cluster markers from the fitted rigid body.
+    dropped : dict segment → ndarray (n_frames, k) bool
+        Markers left out of the fit as outliers (deviation > ``OUTLIER_M``).
+    filled : Markers
+        The input markers with cluster gaps filled from the rigid-body fit.
+    rate : float
+    """
+    segments: tuple
+    rotation: np.ndarray
+    origin: np.ndarray
+    residual: np.ndarray
+    dropped: dict = field(default_factory=dict)
+    filled: Markers | None = None
+    rate: float = 100.0
+
+    def transform(self, segment: str) -> Transform:
+        """``lab_from_<segment>`` over time (n, 4, 4)."""
+        i = self.segments.index(segment)
+        return Transform.from_rotation(self.rotation[:, i], self.origin[:, i], target="lab", source=segment)
+
+    def metrics(self) -> list[dict]:
+        rows = []
+        for j, s in enumerate(self.segments):
+            r = self.residual[:, j]
+            if np.isfinite(r).any():
+                rows.append(dict(metric="tracking_residual_rms", side=_side(s), value=float(np.sqrt(np.nanmean(r ** 2))),
+                                 unit="m", segment=s))
+        return rows
+
+
+def _side(segment: str) -> str:
+    return {"_l": "left", "_r": "right"}.get(segment[-2:], "")
+
+
+def track(markers: Markers, clusters: dict, *, outlier: float = OUTLIER_M) -> SegmentPoses:
+    """Track every segment of ``clusters`` (segment → {marker label: reference (3,)}).
+
+    A marker deviating more than ``outlier`` from the fit is dropped for that frame (the worst
+    one, while at least three remain) and the pose refitted; gaps of cluster markers are filled
+    from the rigid-body fit in :attr:`SegmentPoses.filled`.
+    """
+    n = markers.n_frames
+    segs = tuple(clusters)
+    R = np.full((n, len(segs), 3, 3), np.nan)
+    O = np.full((n, len(segs), 3), np.nan)
+    res = np.full((n, len(segs)), np.nan)
+    dropped = {}
+    filled = np.array(markers.positions)
+    for j, s in enumerate(segs):
+        labels = list(clusters[s])
+        ref = np.array([clusters[s][m] for m in labels], float)
+        meas = markers.select(labels).positions
+        fit = fit_poses(meas, ref)
+        drop = np.zeros(meas.shape[:2], bool)
+        for _ in range(max(len(labels) - 3, 0)):
+            worst = np.nanargmax(np.nan_to_num(fit.deviation, nan=-1.0), axis=1)
+            wdev = fit.deviation[np.arange(n), worst]
+            bad = np.nan_to_num(wdev) > outlier
+            usable = (~np.isnan(meas).any(axis=2) & ~drop).sum(axis=1) > 3
+            bad &= usable
+            if not bad.any():
+                break
+            drop[np.flatnonzero(bad), worst[bad]] = True
+            m2 = meas.copy()
+            m2[drop] = np.nan
+            fit = fit_poses(m2, ref)
+        R[:, j], O[:, j], res[:, j] = fit.rotation, fit.translation, fit.residual
+        dropped[s] = drop
+        pred = np.einsum("nij,kj->nki", fit.rotation, ref) + fit.translation[:, None, :]
+        idx = [markers.labels.index(m) for m in labels]
+        gap = np.isnan(meas).any(axis=2)
+        cur = filled[:, idx]
+        cur[gap] = pred[gap]
+        filled[:, idx] = cur
+    return SegmentPoses(segs, R, O, res, dropped,
+                        Markers(markers.labels, filled, markers.rate, markers.first_frame), markers.rate)
