@@ -128,3 +128,180 @@ def segment_parameters(name: str, *, body_mass: float, length: float, sex: str =
     if name.startswith(("foot", "toes")):
         r = np.array([r_lon, r_sag, r_tr]) / 100.0 * length  # the foot's long axis is x
     return SegmentParameters(mass=mass, com=com, inertia=np.diag(mass * r ** 2), length=length)
+
+
+# ------------------------------------------------------------------ body models
+
+@dataclass(frozen=True)
+class ModelPoses:
+    """Anatomical segment frames and joint centres computed by a body model.
+
+    Attributes
+    ----------
+    rotation : dict segment → ndarray (n, 3, 3), lab_from_segment (columns: x anterior, y left,
+        z proximal; foot: x along the foot)
+    origin : dict segment → ndarray (n, 3), m, lab frame
+    joint_centres : dict joint → ndarray (n, 3), m, lab frame
+    methods : dict joint → str (which method produced each centre)
+    """
+    rotation: dict
+    origin: dict
+    joint_centres: dict
+    methods: dict
+
+
+#: Plug-in Gait lower-body marker set (Davis et al. 1991)
+PIG_LOWER = ("LASI", "RASI", "LTHI", "RTHI", "LKNE", "RKNE", "LTIB", "RTIB", "LANK", "RANK",
+             "LHEE", "RHEE", "LTOE", "RTOE")
+
+
+def pig_lower_body(markers, *, leg_length: dict | float | None = None, knee_width: float = 0.105,
+                   ankle_width: float = 0.075, marker_radius: float = 0.007) -> ModelPoses:
+    """The Plug-in Gait lower-body model: pelvis, thighs, shanks, feet from markers, per frame.
+
+    Hip centres by the Davis regression (:func:`gaitlab.joints.davis_hjc`), knee and ankle
+    centres by the chord function with half the knee/ankle width plus the marker radius. Frames:
+    thigh z from the knee to the hip centre, y from the knee centre towards the left (the KNE
+    marker laterally on the left leg, medially on the right), x = y × z; shank likewise with the
+    ankle centre and ANK; foot x from the ankle centre to TOE, y as the shank's, orthogonalised.
+
+    Widths and leg length are subject measurements; without them defaults are used (knee
+    105 mm, ankle 75 mm; leg length estimated as the 95th percentile of the ASIS–ANK distance
+    plus 40 mm to the floor), which shifts angle offsets, not their shapes.
+
+    Parameters
+    ----------
+    markers : Markers (lab frame, m); needs :data:`PIG_LOWER` and SACR or LPSI/RPSI.
+    """
+    from .joints import chord, davis_hjc, _unit
+
+    def m(name):
+        return markers[name]
+
+    if "SACR" in markers:
+        sacr = m("SACR")
+    elif "LPSI" in markers and "RPSI" in markers:
+        sacr = 0.5 * (m("LPSI") + m("RPSI"))
+    else:
+        raise KeyError("the Plug-in Gait pelvis needs SACR or LPSI and RPSI")
+    missing = [x for x in PIG_LOWER if x not in markers]
+    if missing:
+        raise KeyError(f"the Plug-in Gait lower body needs markers {missing}")
+    lasi, rasi = m("LASI"), m("RASI")
+    if leg_length is None:
+        with np.errstate(invalid="ignore"):
+            est = {s: float(np.nanpercentile(np.linalg.norm(m(f"{S}ASI") - m(f"{S}ANK"), axis=1), 95)) + 0.04
+                   for s, S in (("left", "L"), ("right", "R"))}
+        leg_length = est
+    if not isinstance(leg_length, dict):
+        leg_length = {"left": float(leg_length), "right": float(leg_length)}
+    hjc = {s: davis_hjc(lasi, rasi, sacr, leg_length=leg_length[s], marker_radius=marker_radius)[s]
+           for s in ("left", "right")}
+    from .joints import pelvis_frame
+    o_p, R_p = pelvis_frame(lasi, rasi, sacr)
+    rot, org = {"pelvis": R_p}, {"pelvis": o_p}
+    jc = {}
+    methods = {}
+    for side, S, sg in (("left", "L", "_l"), ("right", "R", "_r")):
+        lat = 1.0 if side == "left" else -1.0
+        kjc = chord(hjc[side], m(f"{S}THI"), m(f"{S}KNE"), knee_width / 2 + marker_radius)
+        ajc = chord(kjc, m(f"{S}TIB"), m(f"{S}ANK"), ankle_width / 2 + marker_radius)
+        jc[f"hip{sg}"], jc[f"knee{sg}"], jc[f"ankle{sg}"] = hjc[side], kjc, ajc
+        methods.update({f"hip{sg}": "davis_regression", f"knee{sg}": "chord", f"ankle{sg}": "chord"})
+        for seg, prox, dist, lateral in (("thigh", hjc[side], kjc, m(f"{S}KNE")),
+                                         ("shank", kjc, ajc, m(f"{S}ANK"))):
+            z = _unit(prox - dist)
+            y = lat * (lateral - dist)
+            y = _unit(y - np.einsum("ni,ni->n", y, z)[:, None] * z)
+            x = np.cross(y, z)
+            rot[seg + sg], org[seg + sg] = np.stack([x, y, z], axis=2), prox
+        x = _unit(m(f"{S}TOE") - ajc)
+        y0 = rot["shank" + sg][:, :, 1]
+        y = _unit(y0 - np.einsum("ni,ni->n", y0, x)[:, None] * x)
+        z = np.cross(x, y)
+        rot["foot" + sg], org["foot" + sg] = np.stack([x, y, z], axis=2), ajc
+    return ModelPoses(rot, org, jc, methods)
+
+
+#: segments of the synthetic lab's cluster model that the lower-body stages use
+CLUSTER_LOWER = {
+    "pelvis": ("LASI", "RASI", "LPSI", "RPSI", "SACR"),
+    "thigh_l": ("LTH1", "LTH2", "LTH3", "LTH4", "LTHI", "LKNE", "LKNM"),
+    "thigh_r": ("RTH1", "RTH2", "RTH3", "RTH4", "RTHI", "RKNE", "RKNM"),
+    "shank_l": ("LSK1", "LSK2", "LSK3", "LSK4", "LTIB", "LANK", "LANM"),
+    "shank_r": ("RSK1", "RSK2", "RSK3", "RSK4", "RTIB", "RANK", "RANM"),
+    "foot_l": ("LHEE", "LTOE", "LMT1", "LMT5", "LFT1", "LFT2", "LFT3"),
+    "foot_r": ("RHEE", "RTOE", "RMT1", "RMT5", "RFT1", "RFT2", "RFT3"),
+}
+
+
+#: SCoRE is used where the smallest/largest singular value ratio of its system reaches this
+#: (walking ≈ 0.03, a functional hip trial ≈ 0.07, standing still ≈ 1e-16)
+SCORE_MIN_CONDITIONING = 0.005
+
+
+def cluster_shape(markers, labels) -> np.ndarray:
+    """Rigid cluster geometry (k, 3) m from a moving trial: the first frame that sees every
+    marker, refined once as the mean of all frames mapped back through their fitted poses."""
+    from .tracking import fit_poses
+    pos = markers.select(labels).positions
+    full = np.flatnonzero(~np.isnan(pos).any(axis=(1, 2)))
+    if not full.size:
+        raise ValueError(f"no frame sees all of {list(labels)}")
+    ref = pos[full[0]] - pos[full[0]].mean(axis=0)
+    fit = fit_poses(pos, ref)
+    back = np.einsum("nji,nkj->nki", fit.rotation, pos - fit.translation[:, None, :])
+    ref = np.nanmean(back, axis=0)
+    return ref - ref.mean(axis=0)
+
+
+def cluster_lower_body(markers, poses=None) -> tuple[ModelPoses, dict]:
+    """The synthetic lab's lower body: hip centres by SCoRE between the tracked pelvis and
+    thigh clusters over the trial, knee and ankle centres at the epicondyle and malleolus
+    midpoints, anatomical frames from those centres and landmarks (as :func:`pig_lower_body`).
+    Landmarks are taken from the rigid-body fit of their segment, so gaps are bridged. The foot
+    frame: x from HEE to TOE, y along MT1→MT5 (the Plug-in Gait foot, by contrast, borrows the
+    shank's y axis and so cannot show ankle inversion).
+
+    Returns
+    -------
+    ModelPoses, and the SCoRE residual (m) of each hip.
+    """
+    from .joints import _unit, harrington_hjc, pelvis_frame, score
+    from .tracking import track
+    if poses is None:
+        refs = {s: dict(zip(labels, cluster_shape(markers, labels))) for s, labels in CLUSTER_LOWER.items()}
+        poses = track(markers, refs)
+    mk = poses.filled
+    o_p, R_p = pelvis_frame(mk["LASI"], mk["RASI"], mk["SACR"])
+    rot, org, jc, methods, residual = {"pelvis": R_p}, {"pelvis": o_p}, {}, {}, {}
+    ip = poses.segments.index("pelvis")
+    for side, S, sg in (("left", "L", "_l"), ("right", "R", "_r")):
+        lat = 1.0 if side == "left" else -1.0
+        it = poses.segments.index("thigh" + sg)
+        c = score(poses.rotation[:, ip], poses.origin[:, ip], poses.rotation[:, it], poses.origin[:, it])
+        if c.conditioning >= SCORE_MIN_CONDITIONING:
+            hjc, methods["hip" + sg] = c.trajectory, "score"
+            residual["hip" + sg] = c.residual
+        else:                      # too little hip motion (a static trial): regression
+            with np.errstate(invalid="ignore"):
+                ll = float(np.nanpercentile(np.linalg.norm(mk[f"{S}ASI"] - mk[f"{S}ANK"], axis=1), 95)) + 0.04
+            hjc = harrington_hjc(mk["LASI"], mk["RASI"], mk["LPSI"], mk["RPSI"], leg_length=ll)[side]
+            methods["hip" + sg] = "harrington"
+        kjc = 0.5 * (mk[f"{S}KNE"] + mk[f"{S}KNM"])
+        ajc = 0.5 * (mk[f"{S}ANK"] + mk[f"{S}ANM"])
+        jc.update({"hip" + sg: hjc, "knee" + sg: kjc, "ankle" + sg: ajc})
+        methods.update({"knee" + sg: "epicondyle_midpoint", "ankle" + sg: "malleolus_midpoint"})
+        for seg, prox, dist, latm, medm in (("thigh", hjc, kjc, f"{S}KNE", f"{S}KNM"),
+                                           ("shank", kjc, ajc, f"{S}ANK", f"{S}ANM")):
+            z = _unit(prox - dist)
+            y = lat * (mk[latm] - mk[medm])
+            y = _unit(y - np.einsum("ni,ni->n", y, z)[:, None] * z)
+            rot[seg + sg], org[seg + sg] = np.stack([np.cross(y, z), y, z], axis=2), prox
+        # foot: x from the heel to the toe marker, y along the metatarsal heads (MT1→MT5
+        # laterally on the left), so ankle inversion is measured, not assumed zero
+        x = _unit(mk[f"{S}TOE"] - mk[f"{S}HEE"])
+        y0 = lat * (mk[f"{S}MT5"] - mk[f"{S}MT1"])
+        y = _unit(y0 - np.einsum("ni,ni->n", y0, x)[:, None] * x)
+        rot["foot" + sg], org["foot" + sg] = np.stack([x, y, np.cross(x, y)], axis=2), ajc
+    return ModelPoses(rot, org, jc, methods), residual

@@ -17,7 +17,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["JointCentre", "score", "JointAxis", "sara"]
+__all__ = ["JointCentre", "score", "JointAxis", "sara", "davis_hjc", "harrington_hjc", "chord",
+           "cardan_yxz", "joint_angles_of", "ANGLE_SIGNS", "joint_centres", "joint_angles",
+           "JointCentres", "JointAngles"]
 
 
 @dataclass(frozen=True)
@@ -39,6 +41,7 @@ class JointCentre:
     residual: float
     method: str = "score"
     frames_used: int = 0
+    conditioning: float = 1.0     # smallest / largest singular value: ~0 = too little motion
 
 
 def _valid(*arrays) -> np.ndarray:
@@ -61,7 +64,9 @@ def score(R_p: np.ndarray, t_p: np.ndarray, R_d: np.ndarray, t_d: np.ndarray, *,
     P = np.einsum("nij,j->ni", R_p, c_p) + t_p
     D = np.einsum("nij,j->ni", R_d, c_d) + t_d
     diff = np.linalg.norm(P - D, axis=1)
-    return JointCentre(c_p, c_d, 0.5 * (P + D), float(np.sqrt(np.nanmean(diff[ok] ** 2))), "score", int(ok.sum()))
+    sv = np.linalg.svd(A, compute_uv=False)
+    return JointCentre(c_p, c_d, 0.5 * (P + D), float(np.sqrt(np.nanmean(diff[ok] ** 2))), "score",
+                       int(ok.sum()), float(sv[-1] / sv[0]))
 
 
 @dataclass(frozen=True)
@@ -95,3 +100,246 @@ def sara(R_p: np.ndarray, t_p: np.ndarray, R_d: np.ndarray, t_d: np.ndarray, *,
         a_d = -a_d
     x, *_ = np.linalg.lstsq(A, b, rcond=None)          # minimum-norm point on the axis
     return JointAxis(a_p, a_d, x[:3], x[3:], float(S[-1] / S[-2]), int(ok.sum()))
+
+
+# ------------------------------------------------------------------ regression and geometry
+
+def davis_hjc(lasi: np.ndarray, rasi: np.ndarray, sacr: np.ndarray, *, leg_length: float,
+              marker_radius: float = 0.007) -> dict:
+    """Hip joint centres by the Davis et al. (1991) regression used by Plug-in Gait.
+
+    Parameters
+    ----------
+    lasi, rasi, sacr : ndarray (n, 3), m, lab frame (SACR: the sacrum or mid-PSIS marker)
+    leg_length : float, m (ASIS to medial malleolus)
+    marker_radius : float, m
+
+    Returns
+    -------
+    dict side → ndarray (n, 3), m, lab frame
+    """
+    L = leg_length * 1e3                                  # the regression is in mm
+    C = 0.115 * L - 15.3
+    theta, beta = 0.5, 0.314
+    asis_troch = 0.1288 * L - 48.56
+    mm = marker_radius * 1e3
+    origin, R = pelvis_frame(lasi, rasi, sacr)
+    aa = 0.5 * np.linalg.norm(lasi - rasi, axis=1) * 1e3
+    out = {}
+    for side, sign in (("left", 1.0), ("right", -1.0)):
+        x = (-asis_troch - mm) * np.cos(beta) + C * np.cos(theta) * np.sin(beta)
+        y = sign * (aa - C * np.sin(theta))
+        z = (-asis_troch - mm) * np.sin(beta) - C * np.cos(theta) * np.cos(beta)
+        local = np.column_stack([np.full_like(y, x), y, np.full_like(y, z)]) * 1e-3
+        out[side] = origin + np.einsum("nij,nj->ni", R, local)
+    return out
+
+
+def harrington_hjc(lasi: np.ndarray, rasi: np.ndarray, lpsi: np.ndarray, rpsi: np.ndarray, *,
+                   leg_length: float) -> dict:
+    """Hip joint centres by Harrington et al. (2007): from pelvis width (PW, inter-ASIS) and
+    depth (PD, mid-ASIS to mid-PSIS) and leg length (LL), in the pelvis frame (mm):
+    x = −0.24 PD − 9.9, y = ±(0.33 PW + 7.3), z = −0.30 PW − 10.9 (x anterior, y left, z up)."""
+    sacr = 0.5 * (lpsi + rpsi)
+    origin, R = pelvis_frame(lasi, rasi, sacr)
+    PW = np.linalg.norm(lasi - rasi, axis=1) * 1e3
+    PD = np.linalg.norm(0.5 * (lasi + rasi) - sacr, axis=1) * 1e3
+    out = {}
+    for side, sign in (("left", 1.0), ("right", -1.0)):
+        local = np.column_stack([-0.24 * PD - 9.9, sign * (0.33 * PW + 7.3), -0.30 * PW - 10.9]) * 1e-3
+        out[side] = origin + np.einsum("nij,nj->ni", R, local)
+    return out
+
+
+def pelvis_frame(lasi, rasi, sacr):
+    """Pelvis frame (origin mid-ASIS; y to the left along RASI→LASI; x anterior from the sacrum,
+    orthogonal to y; z up): origin (n, 3), rotation (n, 3, 3) with the axes as columns."""
+    origin = 0.5 * (lasi + rasi)
+    y = _unit(lasi - rasi)
+    x = origin - sacr
+    x = _unit(x - np.einsum("ni,ni->n", x, y)[:, None] * y)
+    z = np.cross(x, y)
+    return origin, np.stack([x, y, z], axis=2)
+
+
+def _unit(v):
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return v / np.linalg.norm(v, axis=-1, keepdims=True)
+
+
+def chord(proximal: np.ndarray, wand: np.ndarray, lateral: np.ndarray, offset: float) -> np.ndarray:
+    """Plug-in Gait's chord function: the joint centre J lies at ``offset`` from the ``lateral``
+    marker, in the plane of (proximal centre, wand, lateral marker), such that the angle
+    proximal–J–lateral is 90°.
+
+    Parameters
+    ----------
+    proximal : ndarray (n, 3), the proximal joint centre (hip for the knee, knee for the ankle)
+    wand : ndarray (n, 3), the thigh or tibia wand marker
+    lateral : ndarray (n, 3), the knee or ankle marker
+    offset : float, m (half the joint width plus the marker radius)
+    """
+    p, w, l = proximal, wand, lateral
+    d = p - l
+    dist = np.linalg.norm(d, axis=1)
+    # plane normal and in-plane direction perpendicular to lateral→proximal
+    n = _unit(np.cross(w - l, d))
+    u = _unit(d)
+    v = np.cross(n, u)                 # in the plane, perpendicular to u
+    # J = l + offset (cos φ u + sin φ v), with (p − J)·(J − l) = 0 ⇒ cos φ = offset / dist
+    cphi = np.clip(offset / dist, -1, 1)
+    sphi = np.sqrt(1 - cphi ** 2)
+    j1 = l + offset * (cphi[:, None] * u + sphi[:, None] * v)
+    j2 = l + offset * (cphi[:, None] * u - sphi[:, None] * v)
+    # the centre lies on the side away from the wand (medial, towards the body)
+    pick = np.einsum("ni,ni->n", j1 - l, w - l) < np.einsum("ni,ni->n", j2 - l, w - l)
+    return np.where(pick[:, None], j1, j2)
+
+
+# ------------------------------------------------------------------ angles
+
+#: clinical sign of (flexion, adduction, internal rotation) from the yxz Cardan angles of the
+#: distal segment relative to the proximal one, per joint and side. In gaitlab's segment frames
+#: (x anterior, y left, z proximal): hip flexion moves the knee forward, a negative rotation
+#: about y; knee flexion moves the ankle back, positive; ankle dorsiflexion lifts the toes,
+#: negative; left adduction and internal rotation are negative rotations about x and z,
+#: right ones positive (mirror).
+ANGLE_SIGNS = {
+    "hip": {"left": (-1, -1, -1), "right": (-1, 1, 1)},
+    "knee": {"left": (1, -1, -1), "right": (1, 1, 1)},
+    "ankle": {"left": (-1, -1, -1), "right": (-1, 1, 1)},
+    "pelvis": {"left": (1, 1, 1), "right": (1, 1, 1)},
+    "trunk": {"left": (1, 1, 1), "right": (1, 1, 1)},
+    "shoulder": {"left": (-1, -1, -1), "right": (-1, 1, 1)},
+    "elbow": {"left": (1, -1, -1), "right": (1, 1, 1)},
+}
+
+
+def cardan_yxz(R: np.ndarray) -> np.ndarray:
+    """Angles (n, 3) rad of R = R_y(a) R_x(b) R_z(c) (flexion first, as the JCS orders it)."""
+    b = np.arcsin(np.clip(-R[..., 1, 2], -1, 1))
+    a = np.arctan2(R[..., 0, 2], R[..., 2, 2])
+    c = np.arctan2(R[..., 1, 0], R[..., 1, 1])
+    return np.stack([a, b, c], axis=-1)
+
+
+def joint_angles_of(R_proximal: np.ndarray, R_distal: np.ndarray, *, joint: str, side: str) -> np.ndarray:
+    """Clinical joint angles (n, 3) rad: flexion (ankle: dorsiflexion), adduction and internal
+    rotation, positive, from segment rotations (lab_from_segment, (n, 3, 3)).
+
+    The rotation of the distal segment relative to the proximal one is decomposed as a yxz
+    Cardan sequence: flexion about the proximal y (mediolateral) axis, ab/adduction about the
+    floating x axis, rotation about the distal z (long) axis: the joint coordinate system of
+    Grood & Suntay (1983) for orthogonal segment frames.
+    """
+    rel = np.einsum("nji,njk->nik", R_proximal, R_distal)
+    return cardan_yxz(rel) * np.asarray(ANGLE_SIGNS[joint][side], float)
+
+
+# ------------------------------------------------------------------ stages
+
+@dataclass(frozen=True)
+class JointCentres:
+    """Result of the ``joint_centres`` stage: anatomical segment frames and joint centres.
+
+    ``poses`` is a :class:`gaitlab.body.ModelPoses`; ``residual`` holds the SCoRE residual (m)
+    of each functional centre; ``model`` names the body model used."""
+    model: str
+    poses: object
+    residual: dict
+
+    def metrics(self) -> list[dict]:
+        rows = []
+        P = self.poses
+        length = {"thigh": ("hip", "knee"), "shank": ("knee", "ankle")}
+        for seg, (a, b) in length.items():
+            for sg, side in (("_l", "left"), ("_r", "right")):
+                ja, jb = P.joint_centres.get(a + sg), P.joint_centres.get(b + sg)
+                if ja is None or jb is None:
+                    continue
+                d = np.linalg.norm(ja - jb, axis=1)
+                if np.isfinite(d).any():
+                    rows.append(dict(metric=f"segment_length_{seg}", side=side, value=float(np.nanmedian(d)), unit="m"))
+        for j, r in self.residual.items():
+            rows.append(dict(metric=f"jc_residual_{j[:-2]}", side={"_l": "left", "_r": "right"}.get(j[-2:], ""),
+                             value=float(r), unit="m"))
+        return rows
+
+
+def _pick_model(markers, model: str) -> str:
+    from .body import PIG_LOWER
+    if model != "auto":
+        return model
+    if all(m in markers for m in ("LTH1", "LTH2", "LTH3", "LSK1", "LSK2", "LSK3", "LKNM", "LANM")):
+        return "cluster13"
+    if all(m in markers for m in PIG_LOWER):
+        return "pig_lower"
+    raise ValueError("no body model fits these markers: expected the cluster13 marker set of the "
+                     "synthetic lab or the Plug-in Gait lower-body set (LASI RASI SACR THI KNE TIB ANK HEE TOE)")
+
+
+def joint_centres(trial, filtered_markers, segment_poses, *, model: str = "auto",
+                  knee_width_m: float = 0.105, ankle_width_m: float = 0.075) -> JointCentres:
+    """Stage: joint centres and anatomical segment frames for the trial's body model.
+
+    ``pig_lower``: Davis hip regression and chord knee/ankle centres (:func:`gaitlab.body.pig_lower_body`).
+    ``cluster13``: hips by SCoRE between the pelvis and thigh clusters over this trial,
+    knees and ankles at the epicondyle/malleolus midpoints; frames from the landmarks.
+    """
+    from .body import pig_lower_body, cluster_lower_body
+    mk = filtered_markers.markers
+    name = _pick_model(mk, model)
+    legs = dict(trial.subject.leg_length) or None
+    if name == "pig_lower":
+        poses = pig_lower_body(mk, leg_length=legs, knee_width=knee_width_m, ankle_width=ankle_width_m)
+        return JointCentres(name, poses, {})
+    poses, residual = cluster_lower_body(mk, segment_poses)
+    return JointCentres(name, poses, residual)
+
+
+@dataclass(frozen=True)
+class JointAngles:
+    """Result of the ``joint_angles`` stage: clinical angles per joint, side and plane (rad),
+    per frame, and their time-normalised cycles between consecutive foot strikes."""
+    time: np.ndarray
+    angles: dict               # (joint, side) -> (n, 3) rad
+    events: object
+
+    def timeseries(self) -> dict:
+        cols = {"time_s": self.time}
+        for (j, side), a in self.angles.items():
+            for k, plane in enumerate(("sagittal", "frontal", "transverse")):
+                cols[f"{side}_{j}_angle_{plane}_deg"] = np.degrees(a[:, k])
+        return {"joint_angles": cols}
+
+    def cycles(self) -> list[dict]:
+        rows = []
+        if self.events is None or not len(self.events):
+            return rows
+        pct = np.linspace(0, 100, 101)
+        for (j, side), a in self.angles.items():
+            strikes = self.events.of("foot_strike", side)
+            for c, (t0, t1) in enumerate(zip(strikes[:-1], strikes[1:]), start=1):
+                if t0 < self.time[0] or t1 > self.time[-1]:
+                    continue
+                tt = t0 + (t1 - t0) * pct / 100
+                for k, plane in enumerate(("sagittal", "frontal", "transverse")):
+                    y = np.interp(tt, self.time, np.degrees(a[:, k]), left=np.nan, right=np.nan)
+                    if np.isnan(y).any():
+                        continue
+                    rows += [dict(side=side, cycle=c, variable=f"{j}_angle_{plane}", unit="deg",
+                                  percent=float(p), value=float(v)) for p, v in zip(pct, y)]
+        return rows
+
+
+def joint_angles(trial, joint_centres) -> JointAngles:
+    """Stage: hip, knee and ankle angles (flexion/dorsiflexion, adduction, internal rotation
+    positive) from the anatomical frames of ``joint_centres`` (see :func:`joint_angles_of`)."""
+    P = joint_centres.poses
+    out = {}
+    for joint, prox, dist in (("hip", "pelvis", "thigh"), ("knee", "thigh", "shank"), ("ankle", "shank", "foot")):
+        for sg, side in (("_l", "left"), ("_r", "right")):
+            pk = prox if prox == "pelvis" else prox + sg
+            if pk in P.rotation and dist + sg in P.rotation:
+                out[(joint, side)] = joint_angles_of(P.rotation[pk], P.rotation[dist + sg], joint=joint, side=side)
+    return JointAngles(trial.markers.time, out, trial.events)

@@ -40,9 +40,12 @@ from pathlib import Path
 from typing import Callable
 
 from . import __version__
-from .errors import ConfigError, GaitlabError, InputError, SessionError
+from .errors import ConfigError, GaitlabError, InputError, SessionError, StageError
 from .io.session import Session, read_session, safe_name, session_from_file
+from .joints import joint_angles, joint_centres
 from .quality import data_quality
+from .signal import filtered_markers
+from .tracking import segment_poses
 
 __all__ = ["STAGES", "Pipeline", "load_pipeline", "run", "run_session", "SessionResult",
            "METRIC_COLUMNS", "CYCLE_COLUMNS", "DEFAULT_PIPELINE"]
@@ -50,6 +53,10 @@ __all__ = ["STAGES", "Pipeline", "load_pipeline", "run", "run_session", "Session
 #: The stage table, in pipeline order. Later issues add kinematics, kinetics, balance, ...
 STAGES: dict[str, Callable] = {
     "data_quality": data_quality,
+    "filtered_markers": filtered_markers,
+    "segment_poses": segment_poses,
+    "joint_centres": joint_centres,
+    "joint_angles": joint_angles,
 }
 
 METRIC_COLUMNS = ["subject", "session", "trial", "side", "cycle", "metric", "value", "unit"]
@@ -190,6 +197,8 @@ class TrialOutcome:
     timings: dict = field(default_factory=dict)
     metrics: list = field(default_factory=list)
     cycles: list = field(default_factory=list)
+    timeseries: dict = field(default_factory=dict)     # name -> {column: array}
+    skipped: list = field(default_factory=list)        # stages not run after a failure
 
 
 @dataclass
@@ -233,6 +242,19 @@ def _csv(rows: list[dict], columns: list[str]) -> str:
     return buf.getvalue()
 
 
+def _columns_csv(cols: dict) -> str:
+    """Columns of equal length as CSV (6 significant digits; NaN as empty)."""
+    import numpy as np
+    names = list(cols)
+    data = np.column_stack([np.asarray(cols[k], float) for k in names])
+    buf = io.StringIO()
+    buf.write(",".join(names) + "\n")
+    txt = np.char.mod("%.6g", data)
+    txt[np.isnan(data)] = ""
+    buf.write("\n".join(",".join(r) for r in txt.tolist()) + "\n")
+    return buf.getvalue()
+
+
 def _merge_subject(file_subject, session_subject):
     """Session values win where given; the file fills the rest."""
     s, f = session_subject, file_subject
@@ -255,24 +277,30 @@ def _run_trial(spec, session: Session, pipe: Pipeline, subject_id: str) -> Trial
         out.problems = [p.as_dict() for p in trial.problems]
         out.timings["read"] = round(time.perf_counter() - t0, 4)
         results = {"trial": trial}
+        keys = dict(subject=subject_id, session=session.id, trial=spec.name)
         for s in pipe.stages:
-            t1 = time.perf_counter()
             func = STAGES[s]
-            args = [results[name] for name in _stage_inputs(func)]
+            needs = _stage_inputs(func)
+            if any(n not in results for n in needs):
+                out.skipped.append(s)          # an upstream stage failed
+                continue
+            t1 = time.perf_counter()
             try:
-                results[s] = func(*args, **pipe.options.get(s, {}))
-            except GaitlabError:
-                raise
-            except Exception as exc:  # a stage bug or unexpected data: report, keep the batch going
-                raise GaitlabError(f"stage {s!r} failed: {type(exc).__name__}: {exc}",
-                                   file=str(spec.file), trial=spec.name) from exc
+                res = func(*[results[n] for n in needs], **pipe.options.get(s, {}))
+            except Exception as exc:  # a stage's error or bug: report it, keep the rest of the trial
+                msg = exc.message if isinstance(exc, GaitlabError) else f"{type(exc).__name__}: {exc}"
+                err = StageError(f"stage {s!r} failed: {msg}", file=str(spec.file), trial=spec.name)
+                out.status = "failed"
+                out.error = "; ".join(filter(None, [out.error, str(err)]))
+                continue
+            results[s] = res
             out.timings[s] = round(time.perf_counter() - t1, 4)
-            res = results[s]
-            keys = dict(subject=subject_id, session=session.id, trial=spec.name)
             if hasattr(res, "metrics"):
                 out.metrics += [{**keys, "side": "", "cycle": "", **row} for row in res.metrics()]
             if hasattr(res, "cycles"):
                 out.cycles += [{**keys, **row} for row in res.cycles()]
+            if hasattr(res, "timeseries"):
+                out.timeseries.update(res.timeseries())
     except GaitlabError as exc:
         out.status, out.error = "failed", str(exc)
         out.metrics, out.cycles = [], []
@@ -340,6 +368,9 @@ def run_session(session: Session, out: str | os.PathLike, *, pipeline: Pipeline 
             break
     metrics = [r for o in outcomes for r in o.metrics]
     cycles = [r for o in outcomes for r in o.cycles]
+    for o in outcomes:                  # per-frame results: trials/<trial>/<name>.csv
+        for name, cols in o.timeseries.items():
+            _atomic_write(folder / "trials" / safe_name(o.name) / f"{name}.csv", _columns_csv(cols))
     _atomic_write(folder / "metrics.csv", _csv(metrics, METRIC_COLUMNS))
     _atomic_write(folder / "cycles.csv", _csv(cycles, CYCLE_COLUMNS))
     manifest = {
@@ -349,7 +380,8 @@ def run_session(session: Session, out: str | os.PathLike, *, pipeline: Pipeline 
         "session": {"id": session.id, "folder": str(session.folder), "assumptions": list(session.assumptions)},
         "inputs": inputs,
         "trials": [{"name": o.name, "file": o.file, "kind": o.kind, "status": o.status, "error": o.error,
-                    "problems": o.problems, "timings_s": o.timings} for o in outcomes],
+                    "skipped_stages": o.skipped, "problems": o.problems, "timings_s": o.timings}
+                   for o in outcomes],
     }
     _atomic_write(manifest_path, json.dumps(manifest, indent=2, default=str) + "\n")
     _write_summary(out)

@@ -221,3 +221,27 @@ def lag(signal: np.ndarray, reference: np.ndarray, *, rate: float, max_lag: floa
         if d < 0:
             shift += 0.5 * (y0 - y2) / d
     return shift / rate, float(corr[i])
+
+
+# ------------------------------------------------------------------ stage
+
+@dataclass(frozen=True)
+class FilteredMarkers:
+    """Result of the ``filtered_markers`` stage: the trial's markers low-passed."""
+    markers: object          # gaitlab.trial.Markers
+    cutoff_hz: float
+    report: FilterReport
+
+    def metrics(self) -> list[dict]:
+        n = self.markers.positions.shape[0] * max(self.markers.positions.shape[1], 1)
+        return [dict(metric="marker_filled_fraction", unit="1",
+                     value=float(self.report.filled.sum() / 3 / n) if n else 0.0)]
+
+
+def filtered_markers(trial, *, cutoff_hz: float = 6.0, max_gap_s: float = 0.1) -> FilteredMarkers:
+    """Stage: zero-lag low-pass of every marker (gaps up to ``max_gap_s`` bridged for the filter
+    only; longer gaps stay NaN)."""
+    from dataclasses import replace
+    m = trial.markers
+    pos, rep = lowpass(m.positions, rate=m.rate, cutoff=cutoff_hz, max_gap=max_gap_s, return_report=True)
+    return FilteredMarkers(replace(m, positions=pos), cutoff_hz, rep)

@@ -22,7 +22,7 @@ import numpy as np
 from .frames import Transform
 from .trial import Markers
 
-__all__ = ["fit_poses", "SegmentPoses", "track", "reference_from_static", "PoseFit"]
+__all__ = ["fit_poses", "SegmentPoses", "track", "reference_from_static", "PoseFit", "segment_poses"]
 
 #: a marker further than this from its rigid-body fit (m) is dropped for that frame and the
 #: pose refitted (swapped or artefact-laden marker)
@@ -139,8 +139,9 @@ class SegmentPoses:
         for j, s in enumerate(self.segments):
             r = self.residual[:, j]
             if np.isfinite(r).any():
-                rows.append(dict(metric="tracking_residual_rms", side=_side(s), value=float(np.sqrt(np.nanmean(r ** 2))),
-                                 unit="m", segment=s))
+                base = s[:-2] if s.endswith(("_l", "_r")) else s
+                rows.append(dict(metric=f"tracking_residual_rms_{base}", side=_side(s),
+                                 value=float(np.sqrt(np.nanmean(r ** 2))), unit="m"))
         return rows
 
 
@@ -190,3 +191,22 @@ def track(markers: Markers, clusters: dict, *, outlier: float = OUTLIER_M) -> Se
         filled[:, idx] = cur
     return SegmentPoses(segs, R, O, res, dropped,
                         Markers(markers.labels, filled, markers.rate, markers.first_frame), markers.rate)
+
+
+def segment_poses(trial, filtered_markers, *, model: str = "auto", outlier_mm: float = 10.0) -> SegmentPoses:
+    """Stage: technical segment poses by SVD for body models with marker clusters.
+
+    ``cluster13`` (the synthetic lab's set): every lower-body segment tracked by all its
+    markers, the cluster geometry taken from this trial (:func:`gaitlab.body.cluster_shape`).
+    ``pig_lower`` has no clusters (its frames are built from markers in each frame by the
+    ``joint_centres`` stage): an empty result.
+    """
+    from .body import CLUSTER_LOWER, cluster_shape
+    from .joints import _pick_model
+    mk = filtered_markers.markers
+    name = _pick_model(mk, model)
+    if name != "cluster13":
+        n = mk.n_frames
+        return SegmentPoses((), np.zeros((n, 0, 3, 3)), np.zeros((n, 0, 3)), np.zeros((n, 0)), {}, mk, mk.rate)
+    refs = {s: dict(zip(labels, cluster_shape(mk, labels))) for s, labels in CLUSTER_LOWER.items()}
+    return track(mk, refs, outlier=outlier_mm * 1e-3)

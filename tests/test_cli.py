@@ -35,9 +35,11 @@ def test_bad_input_no_traceback(tmp_path):
 def test_run_exit_codes(tmp_path, capsys):
     from gaitlab.synth import write_demo_session
     s = write_demo_session(tmp_path / "s", n_walks=2)
-    assert main(["run", str(s), "--out", str(tmp_path / "o")]) == 0
+    pipe = tmp_path / "quality.toml"            # the plate fixture has no body model
+    pipe.write_text('stages = ["data_quality"]\n')
+    assert main(["run", str(s), "--out", str(tmp_path / "o"), "--pipeline", str(pipe)]) == 0
     (s / "walk01.c3d").write_bytes(b"\0" * 100)
-    assert main(["run", str(s), "--out", str(tmp_path / "o")]) == 1
+    assert main(["run", str(s), "--out", str(tmp_path / "o"), "--pipeline", str(pipe)]) == 1
     assert main(["run", str(s), "--out", str(tmp_path / "o"), "--pipeline", str(tmp_path / "nope.toml")]) == 2
 
 

@@ -12,9 +12,20 @@ from gaitlab.signal import gap_lengths
 from gaitlab.synth import write_demo_session
 
 
+#: the plate fixture has a few markers and no body: only the data-quality stage applies
+QUALITY_ONLY = 'stages = ["data_quality"]\n'
+
+
 @pytest.fixture
 def session(tmp_path):
     return write_demo_session(tmp_path / "sess", seed=5)
+
+
+@pytest.fixture
+def quality_pipeline(tmp_path):
+    p = tmp_path / "quality.toml"
+    p.write_text(QUALITY_ONLY)
+    return p
 
 
 def test_session_reads(session):
@@ -52,7 +63,8 @@ def test_pipeline_strict_keys():
         load_pipeline(text='stages = ["data_quality"]\n[run]\non_error = "ignore"\n')
     with pytest.raises(ConfigError, match="did you mean 'plate_threshold'"):
         load_pipeline(text='stages = ["data_quality"]\n[read]\nplate_treshold = 10.0\n')
-    assert load_pipeline().stages == ("data_quality",)
+    assert load_pipeline().stages == ("data_quality", "filtered_markers", "segment_poses",
+                                      "joint_centres", "joint_angles")
 
 
 def _rows(path):
@@ -60,9 +72,9 @@ def _rows(path):
         return list(csv.DictReader(f))
 
 
-def test_run_writes_layout_and_skips_when_unchanged(session, tmp_path):
+def test_run_writes_layout_and_skips_when_unchanged(session, tmp_path, quality_pipeline):
     out = tmp_path / "out"
-    [r] = run(session, out)
+    [r] = run(session, out, pipeline=quality_pipeline)
     folder = out / "SYN01" / "demo"
     assert r.out == folder and not r.failed
     m = json.loads((folder / "manifest.json").read_text())
@@ -77,13 +89,13 @@ def test_run_writes_layout_and_skips_when_unchanged(session, tmp_path):
     assert _rows(out / "summary.csv") == rows
     assert _rows(folder / "cycles.csv") == []
     stamp = (folder / "metrics.csv").stat().st_mtime_ns
-    [again] = run(session, out)
+    [again] = run(session, out, pipeline=quality_pipeline)
     assert again.skipped and (folder / "metrics.csv").stat().st_mtime_ns == stamp
 
 
-def test_bad_trial_does_not_stop_the_others(session, tmp_path):
+def test_bad_trial_does_not_stop_the_others(session, tmp_path, quality_pipeline):
     (session / "walk02.c3d").write_bytes(b"\0" * 2048)         # corrupt one trial
-    [r] = run(session, tmp_path / "out")
+    [r] = run(session, tmp_path / "out", pipeline=quality_pipeline)
     status = {t.name: t.status for t in r.trials}
     assert status == {"walk01": "ok", "walk02": "failed"}
     err = r.failed[0].error
@@ -92,12 +104,22 @@ def test_bad_trial_does_not_stop_the_others(session, tmp_path):
     assert {row["trial"] for row in rows} == {"walk01"}
 
 
-def test_batch_with_a_broken_session(tmp_path):
+def test_failed_stage_keeps_earlier_metrics(session, tmp_path):
+    """The fixture fits no body model: the kinematic stages fail with a clear message, the
+    trial is marked failed, and the data-quality metrics computed before are kept."""
+    [r] = run(session, tmp_path / "out")
+    o = r.trials[0]
+    assert o.status == "failed" and "no body model fits these markers" in o.error
+    assert "stage 'segment_poses' failed" in o.error and o.skipped == ["joint_centres", "joint_angles"]
+    assert any(m["metric"] == "trial_duration" for m in o.metrics)
+
+
+def test_batch_with_a_broken_session(tmp_path, quality_pipeline):
     root = tmp_path / "batch"
     write_demo_session(root / "a", seed=1, n_walks=1)
     write_demo_session(root / "b", seed=2, n_walks=1)
     (root / "b" / "session.toml").write_text("[subject]\nid = 'x'\nmas = 3\n")
-    results = run(root, tmp_path / "out")
+    results = run(root, tmp_path / "out", pipeline=quality_pipeline)
     assert len(results) == 2
     assert not results[0].failed and results[1].failed
     assert "did you mean" in results[1].failed[0].error

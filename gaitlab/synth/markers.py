@@ -27,7 +27,7 @@ def marker_set(geo: Geometry, height: float) -> dict[str, tuple[str, np.ndarray]
     m["RASI"] = ("pelvis", a(0, -0.125 * s, 0))
     m["LPSI"] = ("pelvis", a(-0.155 * s, 0.045 * s, 0.03 * s))
     m["RPSI"] = ("pelvis", a(-0.155 * s, -0.045 * s, 0.03 * s))
-    m["SACR"] = ("pelvis", a(-0.165 * s, 0, 0.02 * s))
+    m["SACR"] = ("pelvis", a(-0.165 * s, 0, 0))          # at ASIS height: pelvis frame = segment frame
     # trunk (origin L5/S1)
     t = L["trunk"]
     m["C7"] = ("trunk", a(-0.075 * s, 0, t + 0.01 * s))
@@ -46,20 +46,23 @@ def marker_set(geo: Geometry, height: float) -> dict[str, tuple[str, np.ndarray]
         lat = 1.0 if side == "left" else -1.0     # +y is lateral on the left, medial on the right
         L1, L2 = L["thigh"], L["shank"]
         m[f"{S}THI"] = (f"thigh{sg}", a(0.01 * s, lat * 0.075 * s, -0.62 * L1))
-        m[f"{S}KNE"] = (f"thigh{sg}", a(0, lat * 0.052 * s, -L1))
-        m[f"{S}KNM"] = (f"thigh{sg}", a(0, -lat * 0.045 * s, -L1))
+        m[f"{S}KNE"] = (f"thigh{sg}", a(0, lat * 0.049 * s, -L1))     # epicondyles: their midpoint
+        m[f"{S}KNM"] = (f"thigh{sg}", a(0, -lat * 0.049 * s, -L1))    # is the knee centre
         for k, (dx, dz) in enumerate(((0.035, 0.04), (-0.035, 0.04), (-0.035, -0.04), (0.035, -0.04))):
             m[f"{S}TH{k + 1}"] = (f"thigh{sg}", a(dx * s, lat * 0.085 * s, -0.45 * L1 + dz * s))
         m[f"{S}TIB"] = (f"shank{sg}", a(0.01 * s, lat * 0.055 * s, -0.62 * L2))
-        m[f"{S}ANK"] = (f"shank{sg}", a(-0.005 * s, lat * 0.038 * s, -L2))
-        m[f"{S}ANM"] = (f"shank{sg}", a(0.005 * s, -lat * 0.035 * s, -L2 + 0.01 * s))
+        # malleoli on the ankle's flexion axis (real ones are offset a few mm antero-posteriorly;
+        # here the midpoint is the ankle centre and the pair gives the shank's y axis exactly)
+        m[f"{S}ANK"] = (f"shank{sg}", a(0.0, lat * 0.0365 * s, -L2))
+        m[f"{S}ANM"] = (f"shank{sg}", a(0.0, -lat * 0.0365 * s, -L2))
         for k, (dx, dz) in enumerate(((0.03, 0.035), (-0.03, 0.035), (-0.03, -0.035), (0.03, -0.035))):
             m[f"{S}SK{k + 1}"] = (f"shank{sg}", a(0.03 * s + dx * s, lat * 0.05 * s, -0.40 * L2 + dz * s))
         h, mt = geo.heel, geo.mtp
         m[f"{S}HEE"] = ("foot" + sg, a(h[0] - 0.012 * s, 0, h[2] + 0.035 * s))
-        m[f"{S}TOE"] = ("foot" + sg, a(mt[0], 0.005 * lat * s, mt[2] + 0.028 * s))
-        m[f"{S}MT1"] = ("foot" + sg, a(mt[0] - 0.01 * s, -lat * 0.035 * s, mt[2] + 0.018 * s))
-        m[f"{S}MT5"] = ("foot" + sg, a(mt[0] - 0.035 * s, lat * 0.04 * s, mt[2] + 0.015 * s))
+        m[f"{S}TOE"] = ("foot" + sg, a(mt[0], 0.0, h[2] + 0.035 * s))   # HEE→TOE along foot x
+        # metatarsal heads symmetric about the foot's long axis: MT1→MT5 is the foot's y axis
+        m[f"{S}MT1"] = ("foot" + sg, a(mt[0] - 0.02 * s, -lat * 0.037 * s, mt[2] + 0.016 * s))
+        m[f"{S}MT5"] = ("foot" + sg, a(mt[0] - 0.02 * s, lat * 0.037 * s, mt[2] + 0.016 * s))
         m[f"{S}FT1"] = ("foot" + sg, a(0.05 * s, 0.0, 0.015 * s))
         m[f"{S}FT2"] = ("foot" + sg, a(0.09 * s, lat * 0.025 * s, -0.005 * s))
         m[f"{S}FT3"] = ("foot" + sg, a(0.09 * s, -lat * 0.02 * s, 0.0))

@@ -1,0 +1,143 @@
+"""Kinematics stages against the synthetic truth, physics-free invariances, and Plug-in Gait."""
+from __future__ import annotations
+
+import csv
+import json
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from gaitlab.joints import joint_angles, joint_angles_of, joint_centres
+from gaitlab.signal import filtered_markers
+from gaitlab.synth import LabConfig, write_session
+from gaitlab.synth.walker import SEGMENTS
+from gaitlab.tracking import segment_poses
+from gaitlab.trial import Markers, Trial
+
+PAIRS = (("hip", "pelvis", "thigh"), ("knee", "thigh", "shank"), ("ankle", "shank", "foot"))
+
+
+@pytest.fixture(scope="module")
+def lab(tmp_path_factory):
+    return write_session(tmp_path_factory.mktemp("kin"), seed=5, lab=LabConfig(n_walks=2), special_trials=False)
+
+
+def _truth(folder, trial):
+    return np.load(folder / "truth" / f"{trial}.npz")
+
+
+def _angles_from_markers(markers: Markers, events=None):
+    t = Trial(markers=markers)
+    fm = filtered_markers(t, cutoff_hz=6.0)
+    unfiltered = replace(fm, markers=markers)          # noise-free checks skip the filter
+    poses = segment_poses(t, unfiltered)
+    jc = joint_centres(t, unfiltered, poses)
+    return joint_angles(t, jc), jc
+
+
+def _true_angles(z):
+    out = {}
+    for joint, prox, dist in PAIRS:
+        for sg, side in (("_l", "left"), ("_r", "right")):
+            pk = prox if prox == "pelvis" else prox + sg
+            out[(joint, side)] = joint_angles_of(z["R"][:, SEGMENTS.index(pk)], z["R"][:, SEGMENTS.index(dist + sg)],
+                                                 joint=joint, side=side)
+    return out
+
+
+def test_noise_free_angles_equal_truth(lab):
+    """Noise-free markers: SCoRE hips, midpoint knees and ankles and landmark frames reproduce
+    the walker's segment frames, so the angles equal the truth (1e-6 rad: SCoRE's solve)."""
+    z = _truth(lab, "walk01")
+    mk = Markers(tuple(z["marker_labels"]), z["markers_clean"], 100.0)
+    ang, jc = _angles_from_markers(mk)
+    assert jc.poses.methods["hip_l"] == "score"
+    truth = _true_angles(z)
+    for key, a in ang.angles.items():
+        assert np.abs(a - truth[key]).max() < 1e-6, key
+
+
+def test_clinical_signs(lab):
+    """Knee and elbow flexion positive, hip abduction (generator: positive abduction) gives a
+    negative adduction angle, hip flexion positive at heel strike."""
+    z = _truth(lab, "func_knee")
+    k = _true_angles(z)[("knee", "left")][:, 0]
+    assert k.min() > -1e-9 and np.degrees(k.max()) > 70
+    z = _truth(lab, "func_hip")
+    a = _true_angles(z)[("hip", "left")]
+    assert np.degrees(a[:, 1].min()) < -15 and a[:, 1].max() < 1e-9       # abduction only
+    z = _truth(lab, "walk01")
+    hs = z["event_left_foot_strike"][1]
+    i = int(np.argmin(np.abs(z["time"] - hs)))
+    assert np.degrees(_true_angles(z)[("hip", "left")][i, 0]) > 10           # thigh forward at contact
+
+
+def test_rotating_the_lab_leaves_angles_unchanged(lab):
+    """A rigidly moved and rotated lab (and mm instead of m) gives the same angles: 1e-9 rad
+    for the moved arrays, float32 precision (1e-5 rad) through C3D files in m and in mm."""
+    z = _truth(lab, "walk01")
+    labels = tuple(z["marker_labels"])
+    pos = z["markers_clean"]
+    base, _ = _angles_from_markers(Markers(labels, pos, 100.0))
+    rng = np.random.default_rng(3)
+    q = rng.normal(size=4)
+    q /= np.linalg.norm(q)
+    w, x, y, zq = q
+    R = np.array([[1 - 2 * (y * y + zq * zq), 2 * (x * y - zq * w), 2 * (x * zq + y * w)],
+                  [2 * (x * y + zq * w), 1 - 2 * (x * x + zq * zq), 2 * (y * zq - x * w)],
+                  [2 * (x * zq - y * w), 2 * (y * zq + x * w), 1 - 2 * (x * x + y * y)]])
+    moved, _ = _angles_from_markers(Markers(labels, pos @ R.T + [3.0, -7.0, 0.5], 100.0))
+    for key in base.angles:
+        assert np.abs(moved.angles[key] - base.angles[key]).max() < 1e-9, key
+
+
+def test_mm_and_m_files_give_the_same_angles(lab, tmp_path):
+    import gaitlab
+    t = gaitlab.read_trial(lab / "walk01.c3d")
+    a = gaitlab.read_trial(gaitlab.write_c3d(t, tmp_path / "m.c3d", point_unit="m"))
+    b = gaitlab.read_trial(gaitlab.write_c3d(t, tmp_path / "mm.c3d", point_unit="mm"))
+    ang = []
+    for tr in (a, b):
+        fm = filtered_markers(tr)
+        ang.append(joint_angles(tr, joint_centres(tr, fm, segment_poses(tr, fm))).angles)
+    for key in ang[0]:
+        assert np.nanmax(np.abs(ang[0][key] - ang[1][key])) < 1e-5, key
+
+
+def test_pipeline_segment_lengths_match_truth(lab, tmp_path):
+    """Default lab (0.5 mm noise): segment_length in metrics.csv within 1 % of truth_metrics.csv
+    for the walking and functional hip trials (SCoRE hips)."""
+    from gaitlab.pipeline import run
+    [res] = run(lab, tmp_path / "out")
+    got = {}
+    for r in csv.DictReader(open(res.out / "metrics.csv")):
+        if r["metric"].startswith("segment_length") and r["trial"] in ("walk01", "walk02", "func_hip"):
+            got[(r["trial"], r["side"], r["metric"])] = float(r["value"])
+    truth = {(r["side"], r["metric"]): float(r["value"])
+             for r in csv.DictReader(open(lab / "truth" / "truth_metrics.csv")) if r["metric"].startswith("segment_length")}
+    assert len(got) == 12
+    errs = {k: abs(v / truth[(k[1], k[2])] - 1) for k, v in got.items()}
+    assert max(errs.values()) < 0.01, errs
+    cyc = list(csv.DictReader(open(res.out / "cycles.csv")))
+    knee = [r for r in cyc if r["trial"] == "walk01" and r["variable"] == "knee_angle_sagittal" and r["side"] == "left"]
+    assert knee and len(knee) % 101 == 0 and knee[0]["unit"] == "deg"
+
+
+@pytest.mark.shared_data
+def test_plugin_gait_angles_from_the_pipeline(data, tmp_path):
+    """`gaitlab run gait-raw.c3d`: hip, knee and ankle sagittal angles correlate with the
+    Plug-in Gait angles stored in gait-pig.c3d at r ≥ 0.9 per joint and side (issue)."""
+    import gaitlab
+    from gaitlab.pipeline import run
+    [res] = run(data / "c3d" / "plugin_gait" / "gait-raw.c3d", tmp_path / "out")
+    rows = list(csv.DictReader(open(res.out / "trials" / "gait-raw" / "joint_angles.csv")))
+    pig = gaitlab.read_trial(data / "c3d" / "plugin_gait" / "gait-pig.c3d")
+    for joint in ("hip", "knee", "ankle"):
+        for side, S in (("left", "L"), ("right", "R")):
+            ours = np.array([float(r[f"{side}_{joint}_angle_sagittal_deg"] or "nan") for r in rows])
+            ref = pig.extras[f"{S}{joint.capitalize()}Angles"].values[:, 0]
+            ok = np.isfinite(ours) & np.isfinite(ref)
+            assert ok.sum() > 100
+            r = np.corrcoef(ours[ok], ref[ok])[0, 1]
+            assert r >= 0.9, (joint, side, r)
