@@ -232,7 +232,15 @@ CLUSTER_LOWER = {
     "shank_r": ("RSK1", "RSK2", "RSK3", "RSK4", "RTIB", "RANK", "RANM"),
     "foot_l": ("LHEE", "LTOE", "LMT1", "LMT5", "LFT1", "LFT2", "LFT3"),
     "foot_r": ("RHEE", "RTOE", "RMT1", "RMT5", "RFT1", "RFT2", "RFT3"),
+    "trunk": ("C7", "T10", "CLAV", "STRN", "RBAK", "LSHO", "RSHO"),
+    "upper_arm_l": ("LUA1", "LUA2", "LUA3", "LELB", "LELM"),
+    "upper_arm_r": ("RUA1", "RUA2", "RUA3", "RELB", "RELM"),
+    "forearm_l": ("LFA1", "LFA2", "LFA3", "LWRA", "LWRB", "LFIN"),
+    "forearm_r": ("RFA1", "RFA2", "RFA3", "RWRA", "RWRB", "RFIN"),
 }
+#: shoulder centre below the acromion marker when SCoRE is ill-conditioned (m, along the
+#: trunk's z axis; Plug-in Gait uses the marker radius plus an offset of this order)
+SHOULDER_BELOW_ACROMION = 0.035
 
 
 #: SCoRE is used where the smallest/largest singular value ratio of its system reaches this
@@ -270,7 +278,8 @@ def cluster_lower_body(markers, poses=None) -> tuple[ModelPoses, dict]:
     from .joints import _unit, harrington_hjc, pelvis_frame, score
     from .tracking import track
     if poses is None:
-        refs = {s: dict(zip(labels, cluster_shape(markers, labels))) for s, labels in CLUSTER_LOWER.items()}
+        refs = {s: dict(zip(labels, cluster_shape(markers, labels)))
+                for s, labels in CLUSTER_LOWER.items() if all(m in markers for m in labels)}
         poses = track(markers, refs)
     mk = poses.filled
     o_p, R_p = pelvis_frame(mk["LASI"], mk["RASI"], mk["SACR"])
@@ -304,4 +313,41 @@ def cluster_lower_body(markers, poses=None) -> tuple[ModelPoses, dict]:
         y0 = lat * (mk[f"{S}MT5"] - mk[f"{S}MT1"])
         y = _unit(y0 - np.einsum("ni,ni->n", y0, x)[:, None] * x)
         rot["foot" + sg], org["foot" + sg] = np.stack([x, y, np.cross(x, y)], axis=2), ajc
+    if "trunk" in poses.segments:
+        _cluster_upper_body(mk, poses, rot, org, jc, methods, residual)
     return ModelPoses(rot, org, jc, methods), residual
+
+
+def _cluster_upper_body(mk, poses, rot, org, jc, methods, residual) -> None:
+    """Trunk (z from mid(T10, STRN) to mid(C7, CLAV), y along RSHO→LSHO), shoulders by SCoRE
+    (or below the acromion marker), elbows and wrists at the epicondyle and styloid midpoints."""
+    from .joints import _unit, score
+    top, bottom = 0.5 * (mk["C7"] + mk["CLAV"]), 0.5 * (mk["T10"] + mk["STRN"])
+    z = _unit(top - bottom)
+    y = mk["LSHO"] - mk["RSHO"]
+    y = _unit(y - np.einsum("ni,ni->n", y, z)[:, None] * z)
+    R_t = np.stack([np.cross(y, z), y, z], axis=2)
+    rot["trunk"], org["trunk"] = R_t, bottom
+    it = poses.segments.index("trunk")
+    for side, S, sg in (("left", "L", "_l"), ("right", "R", "_r")):
+        if "upper_arm" + sg not in poses.segments or "forearm" + sg not in poses.segments:
+            continue
+        lat = 1.0 if side == "left" else -1.0
+        iu = poses.segments.index("upper_arm" + sg)
+        c = score(poses.rotation[:, it], poses.origin[:, it], poses.rotation[:, iu], poses.origin[:, iu])
+        if c.conditioning >= SCORE_MIN_CONDITIONING:
+            sjc, methods["shoulder" + sg] = c.trajectory, "score"
+            residual["shoulder" + sg] = c.residual
+        else:
+            sjc = mk[f"{S}SHO"] - SHOULDER_BELOW_ACROMION * R_t[:, :, 2]
+            methods["shoulder" + sg] = "acromion_offset"
+        ejc = 0.5 * (mk[f"{S}ELB"] + mk[f"{S}ELM"])
+        wjc = 0.5 * (mk[f"{S}WRA"] + mk[f"{S}WRB"])
+        jc.update({"shoulder" + sg: sjc, "elbow" + sg: ejc, "wrist" + sg: wjc})
+        methods.update({"elbow" + sg: "epicondyle_midpoint", "wrist" + sg: "styloid_midpoint"})
+        for seg, prox, dist, latm, medm in (("upper_arm", sjc, ejc, f"{S}ELB", f"{S}ELM"),
+                                           ("forearm", ejc, wjc, f"{S}WRA", f"{S}WRB")):
+            zz = _unit(prox - dist)
+            yy = lat * (mk[latm] - mk[medm])
+            yy = _unit(yy - np.einsum("ni,ni->n", yy, zz)[:, None] * zz)
+            rot[seg + sg], org[seg + sg] = np.stack([np.cross(yy, zz), yy, zz], axis=2), prox

@@ -248,6 +248,9 @@ class JointCentres:
     poses: object
     residual: dict
 
+    def info(self) -> dict:
+        return {"model": self.model, "methods": dict(self.poses.methods)}
+
     def metrics(self) -> list[dict]:
         rows = []
         P = self.poses
@@ -332,14 +335,35 @@ class JointAngles:
         return rows
 
 
+#: segment angles relative to the lab (progression) frame, clinical signs per side:
+#: pelvis tilt (anterior +), obliquity (that side up +), rotation (that side forward +);
+#: trunk likewise; foot progression: the yaw of the foot, internal (toe in) + (sagittal and
+#: frontal entries of the foot-in-lab decomposition are also written)
+SEGMENT_SIGNS = {"pelvis": {"left": (1, 1, -1), "right": (1, -1, 1)},
+                 "trunk": {"left": (1, 1, -1), "right": (1, -1, 1)},
+                 "foot_progression": {"left": (-1, 1, -1), "right": (-1, -1, 1)}}
+
+
+def segment_angles_of(R: np.ndarray, *, segment: str, side: str) -> np.ndarray:
+    """Angles (n, 3) rad of a segment in the lab frame (yxz Cardan), with clinical signs."""
+    return cardan_yxz(R) * np.asarray(SEGMENT_SIGNS[segment][side], float)
+
+
 def joint_angles(trial, joint_centres) -> JointAngles:
-    """Stage: hip, knee and ankle angles (flexion/dorsiflexion, adduction, internal rotation
-    positive) from the anatomical frames of ``joint_centres`` (see :func:`joint_angles_of`)."""
+    """Stage: clinical angles from the anatomical frames of ``joint_centres``: hip, knee,
+    ankle, shoulder, elbow (relative, :func:`joint_angles_of`) and pelvis, trunk and foot
+    progression (in the lab frame, :func:`segment_angles_of`), where the model provides them."""
     P = joint_centres.poses
     out = {}
-    for joint, prox, dist in (("hip", "pelvis", "thigh"), ("knee", "thigh", "shank"), ("ankle", "shank", "foot")):
+    pairs = (("hip", "pelvis", "thigh"), ("knee", "thigh", "shank"), ("ankle", "shank", "foot"),
+             ("shoulder", "trunk", "upper_arm"), ("elbow", "upper_arm", "forearm"))
+    for joint, prox, dist in pairs:
         for sg, side in (("_l", "left"), ("_r", "right")):
-            pk = prox if prox == "pelvis" else prox + sg
+            pk = prox if prox in ("pelvis", "trunk") else prox + sg
             if pk in P.rotation and dist + sg in P.rotation:
                 out[(joint, side)] = joint_angles_of(P.rotation[pk], P.rotation[dist + sg], joint=joint, side=side)
+    for sg, side in (("_l", "left"), ("_r", "right")):
+        for seg, key in (("pelvis", "pelvis"), ("trunk", "trunk"), ("foot" + sg, "foot_progression")):
+            if seg in P.rotation:
+                out[(key, side)] = segment_angles_of(P.rotation[seg], segment=key, side=side)
     return JointAngles(trial.markers.time, out, trial.events)

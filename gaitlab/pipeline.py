@@ -199,6 +199,7 @@ class TrialOutcome:
     cycles: list = field(default_factory=list)
     timeseries: dict = field(default_factory=dict)     # name -> {column: array}
     skipped: list = field(default_factory=list)        # stages not run after a failure
+    info: dict = field(default_factory=dict)           # stage -> what it chose (model, methods)
 
 
 @dataclass
@@ -301,6 +302,8 @@ def _run_trial(spec, session: Session, pipe: Pipeline, subject_id: str) -> Trial
                 out.cycles += [{**keys, **row} for row in res.cycles()]
             if hasattr(res, "timeseries"):
                 out.timeseries.update(res.timeseries())
+            if hasattr(res, "info"):
+                out.info[s] = res.info()
     except GaitlabError as exc:
         out.status, out.error = "failed", str(exc)
         out.metrics, out.cycles = [], []
@@ -380,7 +383,8 @@ def run_session(session: Session, out: str | os.PathLike, *, pipeline: Pipeline 
         "session": {"id": session.id, "folder": str(session.folder), "assumptions": list(session.assumptions)},
         "inputs": inputs,
         "trials": [{"name": o.name, "file": o.file, "kind": o.kind, "status": o.status, "error": o.error,
-                    "skipped_stages": o.skipped, "problems": o.problems, "timings_s": o.timings}
+                    "skipped_stages": o.skipped, "problems": o.problems, "info": o.info,
+                    "timings_s": o.timings}
                    for o in outcomes],
     }
     _atomic_write(manifest_path, json.dumps(manifest, indent=2, default=str) + "\n")

@@ -142,6 +142,9 @@ class SegmentPoses:
                 base = s[:-2] if s.endswith(("_l", "_r")) else s
                 rows.append(dict(metric=f"tracking_residual_rms_{base}", side=_side(s),
                                  value=float(np.sqrt(np.nanmean(r ** 2))), unit="m"))
+            if s in self.dropped:
+                rows.append(dict(metric=f"tracking_markers_dropped_{base}", side=_side(s),
+                                 value=float(self.dropped[s].sum()), unit="count"))
         return rows
 
 
@@ -208,5 +211,6 @@ def segment_poses(trial, filtered_markers, *, model: str = "auto", outlier_mm: f
     if name != "cluster13":
         n = mk.n_frames
         return SegmentPoses((), np.zeros((n, 0, 3, 3)), np.zeros((n, 0, 3)), np.zeros((n, 0)), {}, mk, mk.rate)
-    refs = {s: dict(zip(labels, cluster_shape(mk, labels))) for s, labels in CLUSTER_LOWER.items()}
+    refs = {s: dict(zip(labels, cluster_shape(mk, labels)))
+            for s, labels in CLUSTER_LOWER.items() if all(m in mk for m in labels)}
     return track(mk, refs, outlier=outlier_mm * 1e-3)

@@ -37,12 +37,17 @@ def _angles_from_markers(markers: Markers, events=None):
 
 
 def _true_angles(z):
+    from gaitlab.joints import segment_angles_of
     out = {}
-    for joint, prox, dist in PAIRS:
+    pairs = PAIRS + (("shoulder", "trunk", "upper_arm"), ("elbow", "upper_arm", "forearm"))
+    for joint, prox, dist in pairs:
         for sg, side in (("_l", "left"), ("_r", "right")):
-            pk = prox if prox == "pelvis" else prox + sg
+            pk = prox if prox in ("pelvis", "trunk") else prox + sg
             out[(joint, side)] = joint_angles_of(z["R"][:, SEGMENTS.index(pk)], z["R"][:, SEGMENTS.index(dist + sg)],
                                                  joint=joint, side=side)
+    for sg, side in (("_l", "left"), ("_r", "right")):
+        for seg, key in (("pelvis", "pelvis"), ("trunk", "trunk"), ("foot" + sg, "foot_progression")):
+            out[(key, side)] = segment_angles_of(z["R"][:, SEGMENTS.index(seg)], segment=key, side=side)
     return out
 
 
@@ -88,7 +93,11 @@ def test_rotating_the_lab_leaves_angles_unchanged(lab):
                   [2 * (x * y + zq * w), 1 - 2 * (x * x + zq * zq), 2 * (y * zq - x * w)],
                   [2 * (x * zq - y * w), 2 * (y * zq + x * w), 1 - 2 * (x * x + y * y)]])
     moved, _ = _angles_from_markers(Markers(labels, pos @ R.T + [3.0, -7.0, 0.5], 100.0))
-    for key in base.angles:
+    # joint angles are relative, so invariant; pelvis, trunk and foot progression are angles
+    # in the lab frame, which the reader re-establishes (walking +x, +z up) on every file
+    relative = [k for k in base.angles if k[0] in ("hip", "knee", "ankle", "shoulder", "elbow")]
+    assert len(relative) == 10
+    for key in relative:
         assert np.abs(moved.angles[key] - base.angles[key]).max() < 1e-9, key
 
 

@@ -33,10 +33,13 @@ def marker_set(geo: Geometry, height: float) -> dict[str, tuple[str, np.ndarray]
     m["C7"] = ("trunk", a(-0.075 * s, 0, t + 0.01 * s))
     m["T10"] = ("trunk", a(-0.11 * s, 0, 0.45 * t))
     m["CLAV"] = ("trunk", a(0.10 * s, 0, t - 0.03 * s))
-    m["STRN"] = ("trunk", a(0.14 * s, 0, 0.55 * t))
+    # mid(C7, CLAV) straight above mid(T10, STRN): the pair of midpoints is the trunk's z axis
+    m["STRN"] = ("trunk", a(0.135 * s, 0, 0.55 * t))
     m["RBAK"] = ("trunk", a(-0.10 * s, -0.08 * s, 0.70 * t))
-    m["LSHO"] = ("trunk", a(-0.01 * s, 0.19 * s, t - 0.02 * s))
-    m["RSHO"] = ("trunk", a(-0.01 * s, -0.19 * s, t - 0.02 * s))
+    # acromion markers 35 mm above the shoulder centres (the body model's fallback offset)
+    sh = geo.shoulder
+    m["LSHO"] = ("trunk", sh["left"] + a(0, 0, 0.035 * s))
+    m["RSHO"] = ("trunk", sh["right"] + a(0, 0, 0.035 * s))
     # head (origin C7/T1)
     m["LFHD"] = ("head", a(0.10 * s, 0.06 * s, 0.17 * s))
     m["RFHD"] = ("head", a(0.10 * s, -0.06 * s, 0.17 * s))
@@ -71,13 +74,13 @@ def marker_set(geo: Geometry, height: float) -> dict[str, tuple[str, np.ndarray]
         m[f"{S}TO2"] = ("toes" + sg, a(0.6 * tt[0], 0.002 * lat * s, 0.016 * s))
         m[f"{S}TO3"] = ("toes" + sg, a(0.5 * tt[0], lat * 0.02 * s, 0.012 * s))
         ua, fa = L["upper_arm"], L["forearm"]
-        m[f"{S}ELB"] = ("upper_arm" + sg, a(-0.005 * s, lat * 0.035 * s, -ua))
-        m[f"{S}ELM"] = ("upper_arm" + sg, a(0.0, -lat * 0.03 * s, -ua))
+        m[f"{S}ELB"] = ("upper_arm" + sg, a(0.0, lat * 0.0325 * s, -ua))   # epicondyles: their
+        m[f"{S}ELM"] = ("upper_arm" + sg, a(0.0, -lat * 0.0325 * s, -ua))  # midpoint is the elbow
         for k, (dx, dz) in enumerate(((0.0, 0.03), (0.025, -0.02), (-0.025, -0.02))):
             m[f"{S}UA{k + 1}"] = ("upper_arm" + sg, a(dx * s, lat * 0.05 * s, -0.5 * ua + dz * s))
         wrist = 0.146 * height
-        m[f"{S}WRA"] = ("forearm" + sg, a(0.01 * s, lat * 0.028 * s, -wrist))
-        m[f"{S}WRB"] = ("forearm" + sg, a(0.01 * s, -lat * 0.025 * s, -wrist))
+        m[f"{S}WRA"] = ("forearm" + sg, a(0.0, lat * 0.0265 * s, -wrist))   # styloids: the wrist
+        m[f"{S}WRB"] = ("forearm" + sg, a(0.0, -lat * 0.0265 * s, -wrist))  # axis and centre
         m[f"{S}FIN"] = ("forearm" + sg, a(0.02 * s, lat * 0.005 * s, -fa + 0.02 * s))
         for k, (dx, dz) in enumerate(((0.0, 0.03), (0.02, -0.02), (-0.02, -0.02))):
             m[f"{S}FA{k + 1}"] = ("forearm" + sg, a(dx * s, lat * 0.035 * s, -0.45 * wrist + dz * s))
