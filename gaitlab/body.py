@@ -16,7 +16,7 @@ foot's mass; this split is an assumption, stated wherever it is used.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -263,7 +263,7 @@ def cluster_shape(markers, labels) -> np.ndarray:
     return ref - ref.mean(axis=0)
 
 
-def cluster_lower_body(markers, poses=None) -> tuple[ModelPoses, dict]:
+def cluster_lower_body(markers, poses=None, calibration: "SessionCalibration | None" = None) -> tuple[ModelPoses, dict]:
     """The synthetic lab's lower body: hip centres by SCoRE between the tracked pelvis and
     thigh clusters over the trial, knee and ankle centres at the epicondyle and malleolus
     midpoints, anatomical frames from those centres and landmarks (as :func:`pig_lower_body`).
@@ -289,7 +289,13 @@ def cluster_lower_body(markers, poses=None) -> tuple[ModelPoses, dict]:
         lat = 1.0 if side == "left" else -1.0
         it = poses.segments.index("thigh" + sg)
         c = score(poses.rotation[:, ip], poses.origin[:, ip], poses.rotation[:, it], poses.origin[:, it])
-        if c.conditioning >= SCORE_MIN_CONDITIONING:
+        fun = calibration.centres.get("hip" + sg) if calibration is not None else None
+        if fun is not None and calibration.references is not None:
+            # the session's functional centre, fixed in the thigh cluster frame of the static
+            hjc = np.einsum("nij,j->ni", poses.rotation[:, it], fun[1]) + poses.origin[:, it]
+            methods["hip" + sg] = "score_functional"
+            residual["hip" + sg] = calibration.residual["hip" + sg]
+        elif c.conditioning >= SCORE_MIN_CONDITIONING:
             hjc, methods["hip" + sg] = c.trajectory, "score"
             residual["hip" + sg] = c.residual
         else:                      # too little hip motion (a static trial): regression
@@ -314,11 +320,11 @@ def cluster_lower_body(markers, poses=None) -> tuple[ModelPoses, dict]:
         y = _unit(y0 - np.einsum("ni,ni->n", y0, x)[:, None] * x)
         rot["foot" + sg], org["foot" + sg] = np.stack([x, y, np.cross(x, y)], axis=2), ajc
     if "trunk" in poses.segments:
-        _cluster_upper_body(mk, poses, rot, org, jc, methods, residual)
+        _cluster_upper_body(mk, poses, rot, org, jc, methods, residual, calibration)
     return ModelPoses(rot, org, jc, methods), residual
 
 
-def _cluster_upper_body(mk, poses, rot, org, jc, methods, residual) -> None:
+def _cluster_upper_body(mk, poses, rot, org, jc, methods, residual, calibration=None) -> None:
     """Trunk (z from mid(T10, STRN) to mid(C7, CLAV), y along RSHO→LSHO), shoulders by SCoRE
     (or below the acromion marker), elbows and wrists at the epicondyle and styloid midpoints."""
     from .joints import _unit, score
@@ -335,7 +341,12 @@ def _cluster_upper_body(mk, poses, rot, org, jc, methods, residual) -> None:
         lat = 1.0 if side == "left" else -1.0
         iu = poses.segments.index("upper_arm" + sg)
         c = score(poses.rotation[:, it], poses.origin[:, it], poses.rotation[:, iu], poses.origin[:, iu])
-        if c.conditioning >= SCORE_MIN_CONDITIONING:
+        fun = calibration.centres.get("shoulder" + sg) if calibration is not None else None
+        if fun is not None and calibration.references is not None:
+            sjc = np.einsum("nij,j->ni", poses.rotation[:, iu], fun[1]) + poses.origin[:, iu]
+            methods["shoulder" + sg] = "score_functional"
+            residual["shoulder" + sg] = calibration.residual["shoulder" + sg]
+        elif c.conditioning >= SCORE_MIN_CONDITIONING:
             sjc, methods["shoulder" + sg] = c.trajectory, "score"
             residual["shoulder" + sg] = c.residual
         else:
@@ -351,3 +362,82 @@ def _cluster_upper_body(mk, poses, rot, org, jc, methods, residual) -> None:
             yy = lat * (mk[latm] - mk[medm])
             yy = _unit(yy - np.einsum("ni,ni->n", yy, zz)[:, None] * zz)
             rot[seg + sg], org[seg + sg] = np.stack([np.cross(yy, zz), yy, zz], axis=2), prox
+
+
+# ------------------------------------------------------------------ session calibration
+
+@dataclass(frozen=True)
+class SessionCalibration:
+    """What a session's static and functional trials tell every other trial.
+
+    Attributes
+    ----------
+    references : dict segment → {marker: (3,) m}
+        Cluster geometry from the static trial (None when the session has none).
+    centres : dict joint → (segment, (3,) m)
+        Functional joint centres, fixed in the distal segment's cluster frame.
+    residual : dict joint → m (SCoRE residual in the trial it came from)
+    source : dict joint → trial name
+    notes : tuple of str
+    """
+    references: dict | None = None
+    centres: dict = field(default_factory=dict)
+    residual: dict = field(default_factory=dict)
+    source: dict = field(default_factory=dict)
+    notes: tuple = ()
+
+    def info(self) -> dict:
+        return {"references_from_static": self.references is not None,
+                "centres": {j: {"segment": s, "local_m": [round(float(v), 6) for v in c],
+                                "residual_m": self.residual.get(j), "trial": self.source.get(j)}
+                            for j, (s, c) in self.centres.items()},
+                "notes": list(self.notes)}
+
+
+_FUNCTIONAL_PAIRS = {"hip_l": ("pelvis", "thigh_l"), "hip_r": ("pelvis", "thigh_r"),
+                     "shoulder_l": ("trunk", "upper_arm_l"), "shoulder_r": ("trunk", "upper_arm_r")}
+
+
+def calibrate(static=None, functional: dict | None = None) -> SessionCalibration:
+    """Session calibration for the cluster model.
+
+    Parameters
+    ----------
+    static : Markers, optional
+        The static trial: its mean marker positions give each cluster's geometry.
+    functional : dict trial name → Markers, optional
+        Functional trials: hip and shoulder centres by SCoRE, from the trial where each is best
+        conditioned, kept in the distal segment's cluster frame.
+    """
+    from .joints import score
+    from .tracking import reference_from_static, track
+    notes = []
+    refs = None
+    if static is not None:
+        refs = {}
+        for s, labels in CLUSTER_LOWER.items():
+            if all(m in static for m in labels):
+                try:
+                    refs[s] = dict(zip(labels, reference_from_static(static, list(labels))))
+                except ValueError as exc:
+                    notes.append(f"static: {exc}")
+    centres, residual, source, best = {}, {}, {}, {}
+    for name, mk in (functional or {}).items():
+        use = refs or {s: dict(zip(labels, cluster_shape(mk, labels)))
+                       for s, labels in CLUSTER_LOWER.items() if all(m in mk for m in labels)}
+        poses = track(mk, {s: r for s, r in use.items() if all(m in mk for m in r)})
+        for joint, (prox, dist) in _FUNCTIONAL_PAIRS.items():
+            if prox not in poses.segments or dist not in poses.segments:
+                continue
+            a, b = poses.segments.index(prox), poses.segments.index(dist)
+            try:
+                c = score(poses.rotation[:, a], poses.origin[:, a], poses.rotation[:, b], poses.origin[:, b])
+            except ValueError:
+                continue
+            if c.conditioning >= SCORE_MIN_CONDITIONING and c.conditioning > best.get(joint, 0.0):
+                best[joint] = c.conditioning
+                centres[joint] = (dist, c.in_distal)
+                residual[joint], source[joint] = c.residual, name
+    if functional and not centres:
+        notes.append("no functional trial moved a hip or shoulder enough for SCoRE")
+    return SessionCalibration(refs, centres, residual, source, tuple(notes))

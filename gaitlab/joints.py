@@ -281,12 +281,13 @@ def _pick_model(markers, model: str) -> str:
                      "synthetic lab or the Plug-in Gait lower-body set (LASI RASI SACR THI KNE TIB ANK HEE TOE)")
 
 
-def joint_centres(trial, filtered_markers, segment_poses, *, model: str = "auto",
+def joint_centres(trial, filtered_markers, segment_poses, calibration=None, *, model: str = "auto",
                   knee_width_m: float = 0.105, ankle_width_m: float = 0.075) -> JointCentres:
     """Stage: joint centres and anatomical segment frames for the trial's body model.
 
     ``pig_lower``: Davis hip regression and chord knee/ankle centres (:func:`gaitlab.body.pig_lower_body`).
-    ``cluster13``: hips by SCoRE between the pelvis and thigh clusters over this trial,
+    ``cluster13``: hips (and shoulders) from the session's functional trials (``calibration``)
+    when it has them, else by SCoRE over this trial when its motion allows, else by regression;
     knees and ankles at the epicondyle/malleolus midpoints; frames from the landmarks.
     """
     from .body import pig_lower_body, cluster_lower_body
@@ -296,7 +297,7 @@ def joint_centres(trial, filtered_markers, segment_poses, *, model: str = "auto"
     if name == "pig_lower":
         poses = pig_lower_body(mk, leg_length=legs, knee_width=knee_width_m, ankle_width=ankle_width_m)
         return JointCentres(name, poses, {})
-    poses, residual = cluster_lower_body(mk, segment_poses)
+    poses, residual = cluster_lower_body(mk, segment_poses, calibration)
     return JointCentres(name, poses, residual)
 
 

@@ -138,7 +138,7 @@ def load_pipeline(path: str | os.PathLike | None = None, *, text: str | None = N
             raise ConfigError(f"unknown stage {s!r}{_suggest(s, STAGES)}", file=src)
     if len(set(stages)) != len(stages):
         raise ConfigError("a stage is listed twice in 'stages'", file=src)
-    available = {"trial"}
+    available = {"trial", "calibration"}     # calibration: the session's (None without one)
     for s in stages:
         missing = [i for i in _stage_inputs(STAGES[s]) if i not in available]
         if missing:
@@ -264,7 +264,45 @@ def _merge_subject(file_subject, session_subject):
                    leg_length={**dict(f.leg_length), **dict(s.leg_length)})
 
 
-def _run_trial(spec, session: Session, pipe: Pipeline, subject_id: str) -> TrialOutcome:
+def _session_calibration(session: Session, pipe: Pipeline, say):
+    """Static references and functional joint centres for the cluster model, computed once per
+    session before its trials (only when the pipeline tracks segments). A failure is noted, not
+    fatal: the trials then calibrate themselves."""
+    if "segment_poses" not in pipe.stages:
+        return None
+    from .body import calibrate
+    from .io.c3d import read_trial
+    from .signal import filtered_markers as _filter
+    opts = pipe.options.get("filtered_markers", {})
+    read_opts = {"vertical": session.vertical, "forward": session.forward, **pipe.read}
+    static, functional = None, {}
+    for spec in session.trials:
+        if spec.kind not in ("static", "functional"):
+            continue
+        try:
+            t = read_trial(spec.file, name=spec.name, kind=spec.kind, strict=False, **read_opts)
+            mk = _filter(t, **opts).markers
+        except Exception as exc:
+            say(f"calibration: {spec.name} left out ({exc})")
+            continue
+        if spec.kind == "static" and static is None:
+            static = mk
+        elif spec.kind == "functional":
+            functional[spec.name] = mk
+    if static is None and not functional:
+        return None
+    try:
+        cal = calibrate(static, functional)
+    except Exception as exc:
+        say(f"calibration failed ({type(exc).__name__}: {exc}); each trial calibrates itself")
+        return None
+    if cal.centres:
+        say("calibration: " + ", ".join(f"{j} from {cal.source[j]} ({cal.residual[j] * 1e3:.1f} mm)"
+                                        for j in sorted(cal.centres)))
+    return cal
+
+
+def _run_trial(spec, session: Session, pipe: Pipeline, subject_id: str, calibration=None) -> TrialOutcome:
     from .io.c3d import read_trial
     from .io.tekscan import read_pressure
 
@@ -277,7 +315,7 @@ def _run_trial(spec, session: Session, pipe: Pipeline, subject_id: str) -> Trial
         trial = replace(trial, subject=_merge_subject(trial.subject, session.subject), pressure=pressure)
         out.problems = [p.as_dict() for p in trial.problems]
         out.timings["read"] = round(time.perf_counter() - t0, 4)
-        results = {"trial": trial}
+        results = {"trial": trial, "calibration": calibration}
         keys = dict(subject=subject_id, session=session.id, trial=spec.name)
         for s in pipe.stages:
             func = STAGES[s]
@@ -360,9 +398,10 @@ def run_session(session: Session, out: str | os.PathLike, *, pipeline: Pipeline 
             pass
     outcomes = []
     n = len(session.trials)
+    calibration = _session_calibration(session, pipe, say)
     for i, spec in enumerate(session.trials, 1):
         t0 = time.perf_counter()
-        o = _run_trial(spec, session, pipe, subject_id)
+        o = _run_trial(spec, session, pipe, subject_id, calibration)
         outcomes.append(o)
         say(f"[{i}/{n}] {subject_id}/{session.id}/{spec.name}: {o.status} "
             f"({time.perf_counter() - t0:.2f} s)" + (f" — {o.error}" if o.error else ""))
@@ -381,6 +420,7 @@ def run_session(session: Session, out: str | os.PathLike, *, pipeline: Pipeline 
         "pipeline": {"source": pipe.source, "sha256": pipe.sha256, "text": pipe.text},
         "subject": {"id": subject_id, "mass_kg": session.subject.mass, "height_m": session.subject.height},
         "session": {"id": session.id, "folder": str(session.folder), "assumptions": list(session.assumptions)},
+        "calibration": calibration.info() if calibration is not None else None,
         "inputs": inputs,
         "trials": [{"name": o.name, "file": o.file, "kind": o.kind, "status": o.status, "error": o.error,
                     "skipped_stages": o.skipped, "problems": o.problems, "info": o.info,

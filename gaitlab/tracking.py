@@ -196,11 +196,13 @@ def track(markers: Markers, clusters: dict, *, outlier: float = OUTLIER_M) -> Se
                         Markers(markers.labels, filled, markers.rate, markers.first_frame), markers.rate)
 
 
-def segment_poses(trial, filtered_markers, *, model: str = "auto", outlier_mm: float = 10.0) -> SegmentPoses:
+def segment_poses(trial, filtered_markers, calibration=None, *, model: str = "auto",
+                  outlier_mm: float = 10.0) -> SegmentPoses:
     """Stage: technical segment poses by SVD for body models with marker clusters.
 
-    ``cluster13`` (the synthetic lab's set): every lower-body segment tracked by all its
-    markers, the cluster geometry taken from this trial (:func:`gaitlab.body.cluster_shape`).
+    ``cluster13`` (the synthetic lab's set): every segment tracked by all its markers, the
+    cluster geometry taken from the session's static trial (``calibration``) or, without one,
+    from this trial (:func:`gaitlab.body.cluster_shape`).
     ``pig_lower`` has no clusters (its frames are built from markers in each frame by the
     ``joint_centres`` stage): an empty result.
     """
@@ -211,6 +213,9 @@ def segment_poses(trial, filtered_markers, *, model: str = "auto", outlier_mm: f
     if name != "cluster13":
         n = mk.n_frames
         return SegmentPoses((), np.zeros((n, 0, 3, 3)), np.zeros((n, 0, 3)), np.zeros((n, 0)), {}, mk, mk.rate)
-    refs = {s: dict(zip(labels, cluster_shape(mk, labels)))
-            for s, labels in CLUSTER_LOWER.items() if all(m in mk for m in labels)}
+    if calibration is not None and calibration.references:
+        refs = {s: r for s, r in calibration.references.items() if all(m in mk for m in r)}
+    else:
+        refs = {s: dict(zip(labels, cluster_shape(mk, labels)))
+                for s, labels in CLUSTER_LOWER.items() if all(m in mk for m in labels)}
     return track(mk, refs, outlier=outlier_mm * 1e-3)

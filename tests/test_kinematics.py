@@ -150,3 +150,26 @@ def test_plugin_gait_angles_from_the_pipeline(data, tmp_path):
             assert ok.sum() > 100
             r = np.corrcoef(ours[ok], ref[ok])[0, 1]
             assert r >= 0.9, (joint, side, r)
+
+
+def test_session_calibration_from_static_and_functional_trials(lab, tmp_path):
+    """The pipeline calibrates once per session: cluster references from the static trial and
+    hip and shoulder centres from the functional trials (SCoRE, residual < 2 mm at 0.5 mm
+    noise), used by every trial, the static one included (its thigh length within 0.2 %)."""
+    import json
+    from gaitlab.pipeline import run
+    [res] = run(lab, tmp_path / "out")
+    m = json.loads((res.out / "manifest.json").read_text())
+    cal = m["calibration"]
+    assert cal["references_from_static"]
+    assert cal["centres"]["hip_l"]["trial"] == "func_hip" and cal["centres"]["shoulder_r"]["trial"] == "func_shoulder"
+    assert max(c["residual_m"] for c in cal["centres"].values()) < 0.002
+    static = next(t for t in m["trials"] if t["name"] == "static")
+    assert static["info"]["joint_centres"]["methods"]["hip_l"] == "score_functional"
+    truth = {(r["side"], r["metric"]): float(r["value"])
+             for r in csv.DictReader(open(lab / "truth" / "truth_metrics.csv")) if r["metric"].startswith("segment_length")}
+    got = [r for r in csv.DictReader(open(res.out / "metrics.csv"))
+           if r["trial"] == "static" and r["metric"] == "segment_length_thigh"]
+    assert len(got) == 2
+    for r in got:
+        assert abs(float(r["value"]) / truth[(r["side"], r["metric"])] - 1) < 0.002
