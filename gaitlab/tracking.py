@@ -68,8 +68,7 @@ def fit_poses(measured: np.ndarray, reference: np.ndarray, weights: np.ndarray |
         a_bar = (w[..., None] * a[None]).sum(axis=1) / sw[:, None]
     db = bz - b_bar[:, None, :]
     da = a[None] - a_bar[:, None, :]
-    H = np.einsum("nk,nki,nkj->nij", w, db, da)
-    H = np.nan_to_num(H)
+    H = np.nan_to_num(np.matmul(np.swapaxes(w[..., None] * db, 1, 2), da))   # Σ_k w b aᵀ
     U, S, Vt = np.linalg.svd(H)
     d = np.sign(np.linalg.det(U @ Vt))
     D = np.zeros((n, 3, 3))
@@ -77,13 +76,13 @@ def fit_poses(measured: np.ndarray, reference: np.ndarray, weights: np.ndarray |
     D[:, 1, 1] = 1.0
     D[:, 2, 2] = d
     R = U @ D @ Vt
-    t = b_bar - np.einsum("nij,nj->ni", R, a_bar)
+    t = b_bar - np.matmul(R, a_bar[..., None])[..., 0]
     # collinear (or too few) markers: the second singular value vanishes
     scale = np.maximum(S[:, 0], 1e-300)
     degenerate = ~enough | (S[:, 1] / scale < 1e-8)
     R[degenerate] = np.nan
     t[degenerate] = np.nan
-    pred = np.einsum("nij,kj->nki", R, a) + t[:, None, :]
+    pred = np.matmul(a, np.swapaxes(R, 1, 2)) + t[:, None, :]                # R a + t
     dev = np.linalg.norm(pred - b, axis=2)
     dev = np.where(w > 0, dev, np.nan)
     with np.errstate(invalid="ignore", divide="ignore"):
@@ -186,7 +185,7 @@ def track(markers: Markers, clusters: dict, *, outlier: float = OUTLIER_M) -> Se
             fit = fit_poses(m2, ref)
         R[:, j], O[:, j], res[:, j] = fit.rotation, fit.translation, fit.residual
         dropped[s] = drop
-        pred = np.einsum("nij,kj->nki", fit.rotation, ref) + fit.translation[:, None, :]
+        pred = np.matmul(ref, np.swapaxes(fit.rotation, 1, 2)) + fit.translation[:, None, :]
         idx = [markers.labels.index(m) for m in labels]
         gap = np.isnan(meas).any(axis=2)
         cur = filled[:, idx]
