@@ -307,10 +307,17 @@ def cluster_lower_body(markers, poses=None, calibration: "SessionCalibration | N
         ajc = 0.5 * (mk[f"{S}ANK"] + mk[f"{S}ANM"])
         jc.update({"hip" + sg: hjc, "knee" + sg: kjc, "ankle" + sg: ajc})
         methods.update({"knee" + sg: "epicondyle_midpoint", "ankle" + sg: "malleolus_midpoint"})
+        knee_axis = calibration.axes.get("knee" + sg) if calibration is not None else None
         for seg, prox, dist, latm, medm in (("thigh", hjc, kjc, f"{S}KNE", f"{S}KNM"),
                                            ("shank", kjc, ajc, f"{S}ANK", f"{S}ANM")):
             z = _unit(prox - dist)
             y = lat * (mk[latm] - mk[medm])
+            if seg == "thigh" and knee_axis is not None and calibration.references is not None:
+                # the session's functional (SARA) knee axis, in the thigh cluster frame, with
+                # the sense of the epicondyle axis
+                a_lab = np.einsum("nij,j->ni", poses.rotation[:, it], knee_axis[1])
+                y = a_lab * np.sign(np.nanmean(np.einsum("ni,ni->n", a_lab, y)))
+                methods["knee_axis" + sg] = "sara_functional"
             y = _unit(y - np.einsum("ni,ni->n", y, z)[:, None] * z)
             rot[seg + sg], org[seg + sg] = np.stack([np.cross(y, z), y, z], axis=2), prox
         # foot: x from the heel to the toe marker, y along the metatarsal heads (MT1→MT5
@@ -385,17 +392,25 @@ class SessionCalibration:
     residual: dict = field(default_factory=dict)
     source: dict = field(default_factory=dict)
     notes: tuple = ()
+    axes: dict = field(default_factory=dict)     # joint → (proximal segment, unit axis (3,))
 
     def info(self) -> dict:
         return {"references_from_static": self.references is not None,
                 "centres": {j: {"segment": s, "local_m": [round(float(v), 6) for v in c],
                                 "residual_m": self.residual.get(j), "trial": self.source.get(j)}
                             for j, (s, c) in self.centres.items()},
+                "axes": {j: {"segment": s, "axis": [round(float(v), 6) for v in a], "trial": self.source.get(j)}
+                         for j, (s, a) in self.axes.items()},
                 "notes": list(self.notes)}
 
 
 _FUNCTIONAL_PAIRS = {"hip_l": ("pelvis", "thigh_l"), "hip_r": ("pelvis", "thigh_r"),
                      "shoulder_l": ("trunk", "upper_arm_l"), "shoulder_r": ("trunk", "upper_arm_r")}
+_HINGE_PAIRS = {"knee_l": ("thigh_l", "shank_l"), "knee_r": ("thigh_r", "shank_r"),
+                "elbow_l": ("upper_arm_l", "forearm_l"), "elbow_r": ("upper_arm_r", "forearm_r")}
+#: SARA is used where the ratio of the two smallest singular values is below this (a clean hinge:
+#: the axis direction is well defined; ~1 means no dominant axis)
+SARA_MAX_CONDITIONING = 0.2
 
 
 def calibrate(static=None, functional: dict | None = None) -> SessionCalibration:
@@ -409,9 +424,10 @@ def calibrate(static=None, functional: dict | None = None) -> SessionCalibration
         Functional trials: hip and shoulder centres by SCoRE, from the trial where each is best
         conditioned, kept in the distal segment's cluster frame.
     """
-    from .joints import score
+    from .joints import sara, score
     from .tracking import reference_from_static, track
     notes = []
+    axes: dict = {}
     refs = None
     if static is not None:
         refs = {}
@@ -438,6 +454,43 @@ def calibrate(static=None, functional: dict | None = None) -> SessionCalibration
                 best[joint] = c.conditioning
                 centres[joint] = (dist, c.in_distal)
                 residual[joint], source[joint] = c.residual, name
+        for joint, (prox, dist) in _HINGE_PAIRS.items():
+            if prox not in poses.segments or dist not in poses.segments:
+                continue
+            a, b = poses.segments.index(prox), poses.segments.index(dist)
+            try:
+                ax = sara(poses.rotation[:, a], poses.origin[:, a], poses.rotation[:, b], poses.origin[:, b])
+            except ValueError:
+                continue
+            if ax.conditioning <= SARA_MAX_CONDITIONING and ax.conditioning < best.get(joint, np.inf):
+                best[joint] = ax.conditioning
+                axes[joint] = (prox, ax.in_proximal)
+                source[joint] = name
     if functional and not centres:
         notes.append("no functional trial moved a hip or shoulder enough for SCoRE")
-    return SessionCalibration(refs, centres, residual, source, tuple(notes))
+    return SessionCalibration(refs, centres, residual, source, tuple(notes), axes)
+
+
+
+def scaled_segment_parameters(lengths: dict, *, body_mass: float, sex: str = "female") -> dict:
+    """de Leva parameters for measured segments: segment → :class:`SegmentParameters`.
+
+    Parameters
+    ----------
+    lengths : dict segment → length (m), e.g. ``{"thigh_l": 0.43, "shank_l": 0.43}``
+        (joint centre to joint centre, as the kinematics measure them).
+    body_mass : float, kg
+    sex : {"female", "male"}; other values use the female table and say so in the caller.
+
+    The COM lies along the segment's z axis below its proximal joint (legs, arms), or along x
+    for the foot; inertia about the COM in the segment frame (diagonal, de Leva's radii).
+    """
+    sx = sex if sex in DE_LEVA else "female"
+    out = {}
+    for seg, L in lengths.items():
+        if seg not in SEGMENTS_15 or not np.isfinite(L) or L <= 0:
+            continue
+        base = seg[:-2] if seg.endswith(("_l", "_r")) else seg
+        direction = +1 if base in ("trunk", "head", "pelvis") else -1
+        out[seg] = segment_parameters(seg, body_mass=body_mass, length=float(L), sex=sx, direction=direction)
+    return out

@@ -251,18 +251,29 @@ class JointCentres:
     def info(self) -> dict:
         return {"model": self.model, "methods": dict(self.poses.methods)}
 
+    def segment_lengths(self) -> dict:
+        """segment → median length (m) between its joint centres (thigh, shank, upper arm, forearm)."""
+        P, out = self.poses, {}
+        for seg, (a, b) in {"thigh": ("hip", "knee"), "shank": ("knee", "ankle"),
+                            "upper_arm": ("shoulder", "elbow"), "forearm": ("elbow", "wrist")}.items():
+            for sg in ("_l", "_r"):
+                ja, jb = P.joint_centres.get(a + sg), P.joint_centres.get(b + sg)
+                if ja is not None and jb is not None:
+                    d = np.linalg.norm(ja - jb, axis=1)
+                    if np.isfinite(d).any():
+                        out[seg + sg] = float(np.nanmedian(d))
+        return out
+
+    def segment_parameters(self, *, body_mass: float, sex: str = "female") -> dict:
+        """de Leva inertial parameters scaled to the measured segment lengths and ``body_mass``."""
+        from .body import scaled_segment_parameters
+        return scaled_segment_parameters(self.segment_lengths(), body_mass=body_mass, sex=sex)
+
     def metrics(self) -> list[dict]:
         rows = []
-        P = self.poses
-        length = {"thigh": ("hip", "knee"), "shank": ("knee", "ankle")}
-        for seg, (a, b) in length.items():
-            for sg, side in (("_l", "left"), ("_r", "right")):
-                ja, jb = P.joint_centres.get(a + sg), P.joint_centres.get(b + sg)
-                if ja is None or jb is None:
-                    continue
-                d = np.linalg.norm(ja - jb, axis=1)
-                if np.isfinite(d).any():
-                    rows.append(dict(metric=f"segment_length_{seg}", side=side, value=float(np.nanmedian(d)), unit="m"))
+        for seg, L in self.segment_lengths().items():
+            side = {"_l": "left", "_r": "right"}[seg[-2:]]
+            rows.append(dict(metric=f"segment_length_{seg[:-2]}", side=side, value=L, unit="m"))
         for j, r in self.residual.items():
             rows.append(dict(metric=f"jc_residual_{j[:-2]}", side={"_l": "left", "_r": "right"}.get(j[-2:], ""),
                              value=float(r), unit="m"))

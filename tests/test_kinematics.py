@@ -116,7 +116,7 @@ def test_mm_and_m_files_give_the_same_angles(lab, tmp_path):
 
 def test_pipeline_segment_lengths_match_truth(lab, tmp_path):
     """Default lab (0.5 mm noise): segment_length in metrics.csv within 1 % of truth_metrics.csv
-    for the walking and functional hip trials (SCoRE hips)."""
+    for the walking and functional hip trials: thighs, shanks, upper arms, forearms, both sides."""
     from gaitlab.pipeline import run
     [res] = run(lab, tmp_path / "out")
     got = {}
@@ -125,7 +125,7 @@ def test_pipeline_segment_lengths_match_truth(lab, tmp_path):
             got[(r["trial"], r["side"], r["metric"])] = float(r["value"])
     truth = {(r["side"], r["metric"]): float(r["value"])
              for r in csv.DictReader(open(lab / "truth" / "truth_metrics.csv")) if r["metric"].startswith("segment_length")}
-    assert len(got) == 12
+    assert len(got) == 24
     errs = {k: abs(v / truth[(k[1], k[2])] - 1) for k, v in got.items()}
     assert max(errs.values()) < 0.01, errs
     cyc = list(csv.DictReader(open(res.out / "cycles.csv")))
@@ -173,3 +173,30 @@ def test_session_calibration_from_static_and_functional_trials(lab, tmp_path):
     assert len(got) == 2
     for r in got:
         assert abs(float(r["value"]) / truth[(r["side"], r["metric"])] - 1) < 0.002
+
+
+def test_sara_knee_axes_and_scaled_inertia(lab, tmp_path):
+    """Functional knee axes by SARA (from func_knee) are used for the thigh frames; segment
+    parameters scale with the measured lengths (de Leva: mass fractions, radii ∝ length)."""
+    import json
+    import gaitlab
+    from gaitlab.body import calibrate, segment_parameters
+    from gaitlab.pipeline import run
+    [res] = run(lab, tmp_path / "out")
+    m = json.loads((res.out / "manifest.json").read_text())
+    axes = m["calibration"]["axes"]
+    assert axes["knee_l"]["trial"] == "func_knee"
+    walk = next(t for t in m["trials"] if t["name"] == "walk01")
+    assert walk["info"]["joint_centres"]["methods"]["knee_axis_l"] == "sara_functional"
+    # the SARA axis (thigh cluster frame of the static) is the static's lab y axis: the synthetic
+    # walker stands with every segment frame parallel to the lab, so the true axis is (0, ±1, 0)
+    assert abs(abs(axes["knee_l"]["axis"][1]) - 1) < 1e-3           # within 2.6° at 0.5 mm noise
+    t = gaitlab.read_trial(lab / "walk01.c3d")
+    fm = filtered_markers(t)
+    jc = joint_centres(t, fm, segment_poses(t, fm))
+    sp = jc.segment_parameters(body_mass=70.0, sex="female")
+    ref = segment_parameters("thigh_l", body_mass=70.0, length=1.0, sex="female")
+    L = jc.segment_lengths()["thigh_l"]
+    assert np.isclose(sp["thigh_l"].mass, ref.mass)
+    assert np.allclose(sp["thigh_l"].inertia, ref.inertia * L ** 2)
+    assert np.allclose(sp["thigh_l"].com, ref.com * L)

@@ -489,8 +489,11 @@ def write_session(folder: str | os.PathLike, *, seed: int = 0, treadmill: bool =
     for seg in SEGMENTS:
         base = seg.rsplit("_", 1)[0] if seg.endswith(("_l", "_r")) else seg
         side = {"_l": "left", "_r": "right"}.get(seg[-2:], "")
+        # joint centre to joint centre, as the kinematics measure it (the forearm: elbow to
+        # wrist; its inertial segment includes the hand)
+        length = 0.146 * p.height if base == "forearm" else geo.lengths[base]
         metrics.append(dict(trial="", side=side, cycle="", metric=f"segment_length_{base}",
-                            value=float(geo.lengths[base]), unit="m"))
+                            value=float(length), unit="m"))
     _write_metrics(tdir / "truth_metrics.csv", metrics, subject_id, session_id or ("treadmill" if treadmill else "overground"))
     truth = {
         "subject": {"id": subject_id, "mass_kg": mass, "height_m": p.height, "sex": p.sex},
