@@ -233,9 +233,12 @@ class FilteredMarkers:
     report: FilterReport
 
     def metrics(self) -> list[dict]:
+        """``marker_filled_fraction``: marker samples bridged by spline for the filter;
+        ``marker_gap_left_fraction``: samples in gaps longer than the limit, left NaN."""
         n = self.markers.positions.shape[0] * max(self.markers.positions.shape[1], 1)
-        return [dict(metric="marker_filled_fraction", unit="1",
-                     value=float(self.report.filled.sum() / 3 / n) if n else 0.0)]
+        frac = lambda a: float(a.sum() / 3 / n) if n else 0.0  # noqa: E731  (3 coordinates)
+        return [dict(metric="marker_filled_fraction", unit="1", value=frac(self.report.filled)),
+                dict(metric="marker_gap_left_fraction", unit="1", value=frac(self.report.left_nan))]
 
 
 def filtered_markers(trial, *, cutoff_hz: float = 6.0, max_gap_s: float = 0.1) -> FilteredMarkers:

@@ -15,6 +15,7 @@ related to it by a constant transform the joints stage provides.
 """
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -165,7 +166,8 @@ def track(markers: Markers, clusters: dict, *, outlier: float = OUTLIER_M) -> Se
     res = np.full((n, len(segs)), np.nan)
     dropped = {}
     filled = np.array(markers.positions)
-    for j, s in enumerate(segs):
+
+    def one(s):
         labels = list(clusters[s])
         ref = np.array([clusters[s][m] for m in labels], float)
         meas = markers.select(labels).positions
@@ -183,9 +185,17 @@ def track(markers: Markers, clusters: dict, *, outlier: float = OUTLIER_M) -> Se
             m2 = meas.copy()
             m2[drop] = np.nan
             fit = fit_poses(m2, ref)
+        pred = np.matmul(ref, np.swapaxes(fit.rotation, 1, 2)) + fit.translation[:, None, :]
+        return labels, meas, fit, drop, pred
+
+    # clusters are independent and numpy's linear algebra releases the GIL: one thread a core
+    from concurrent.futures import ThreadPoolExecutor
+    workers = max(1, min(len(segs), os.cpu_count() or 1))
+    with ThreadPoolExecutor(max_workers=workers) as pool:
+        fits = list(pool.map(one, segs))
+    for j, (s, (labels, meas, fit, drop, pred)) in enumerate(zip(segs, fits)):
         R[:, j], O[:, j], res[:, j] = fit.rotation, fit.translation, fit.residual
         dropped[s] = drop
-        pred = np.matmul(ref, np.swapaxes(fit.rotation, 1, 2)) + fit.translation[:, None, :]
         idx = [markers.labels.index(m) for m in labels]
         gap = np.isnan(meas).any(axis=2)
         cur = filled[:, idx]
