@@ -361,10 +361,11 @@ def segment_angles_of(R: np.ndarray, *, segment: str, side: str) -> np.ndarray:
     return cardan_yxz(R) * np.asarray(SEGMENT_SIGNS[segment][side], float)
 
 
-def joint_angles(trial, joint_centres) -> JointAngles:
+def joint_angles(trial, joint_centres, gait_events=None) -> JointAngles:
     """Stage: clinical angles from the anatomical frames of ``joint_centres``: hip, knee,
     ankle, shoulder, elbow (relative, :func:`joint_angles_of`) and pelvis, trunk and foot
-    progression (in the lab frame, :func:`segment_angles_of`), where the model provides them."""
+    progression (in the lab frame, :func:`segment_angles_of`), where the model provides them.
+    Cycles run between the foot strikes of ``gait_events`` (else the trial's C3D events)."""
     P = joint_centres.poses
     out = {}
     pairs = (("hip", "pelvis", "thigh"), ("knee", "thigh", "shank"), ("ankle", "shank", "foot"),
@@ -378,4 +379,5 @@ def joint_angles(trial, joint_centres) -> JointAngles:
         for seg, key in (("pelvis", "pelvis"), ("trunk", "trunk"), ("foot" + sg, "foot_progression")):
             if seg in P.rotation:
                 out[(key, side)] = segment_angles_of(P.rotation[seg], segment=key, side=side)
-    return JointAngles(trial.markers.time, out, trial.events)
+    events = gait_events.events if gait_events is not None else trial.events
+    return JointAngles(trial.markers.time, out, events)

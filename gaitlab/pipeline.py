@@ -42,6 +42,7 @@ from typing import Callable
 from . import __version__
 from .errors import ConfigError, GaitlabError, InputError, SessionError, StageError
 from .io.session import Session, read_session, safe_name, session_from_file
+from .events import gait_events
 from .joints import joint_angles, joint_centres
 from .quality import data_quality
 from .signal import filtered_markers
@@ -54,6 +55,7 @@ __all__ = ["STAGES", "Pipeline", "load_pipeline", "run", "run_session", "Session
 STAGES: dict[str, Callable] = {
     "data_quality": data_quality,
     "filtered_markers": filtered_markers,
+    "gait_events": gait_events,
     "segment_poses": segment_poses,
     "joint_centres": joint_centres,
     "joint_angles": joint_angles,
@@ -72,9 +74,11 @@ def _suggest(key: str, valid) -> str:
     return f"; did you mean {close[0]!r}?" if close else f"; valid: {', '.join(sorted(valid)) or '(none)'}"
 
 
-def _stage_inputs(func) -> list[str]:
+def _stage_inputs(func, *, required_only: bool = False) -> list[str]:
+    """Positional parameters: the results a stage takes (those with a default are optional)."""
     return [p.name for p in inspect.signature(func).parameters.values()
-            if p.kind in (p.POSITIONAL_ONLY, p.POSITIONAL_OR_KEYWORD)]
+            if p.kind in (p.POSITIONAL_ONLY, p.POSITIONAL_OR_KEYWORD)
+            and not (required_only and p.default is not inspect.Parameter.empty)]
 
 
 def _stage_options(func) -> dict[str, inspect.Parameter]:
@@ -140,7 +144,7 @@ def load_pipeline(path: str | os.PathLike | None = None, *, text: str | None = N
         raise ConfigError("a stage is listed twice in 'stages'", file=src)
     available = {"trial", "calibration"}     # calibration: the session's (None without one)
     for s in stages:
-        missing = [i for i in _stage_inputs(STAGES[s]) if i not in available]
+        missing = [i for i in _stage_inputs(STAGES[s], required_only=True) if i not in available]
         if missing:
             raise ConfigError(f"stage {s!r} needs {', '.join(missing)}, which no earlier stage "
                               "produces; add it before", file=src)
@@ -319,13 +323,14 @@ def _run_trial(spec, session: Session, pipe: Pipeline, subject_id: str, calibrat
         keys = dict(subject=subject_id, session=session.id, trial=spec.name)
         for s in pipe.stages:
             func = STAGES[s]
-            needs = _stage_inputs(func)
+            needs = _stage_inputs(func, required_only=True)
             if any(n not in results for n in needs):
                 out.skipped.append(s)          # an upstream stage failed
                 continue
             t1 = time.perf_counter()
             try:
-                res = func(*[results[n] for n in needs], **pipe.options.get(s, {}))
+                args = [results.get(n) for n in _stage_inputs(func)]   # optional ones may be None
+                res = func(*args, **pipe.options.get(s, {}))
             except Exception as exc:  # a stage's error or bug: report it, keep the rest of the trial
                 msg = exc.message if isinstance(exc, GaitlabError) else f"{type(exc).__name__}: {exc}"
                 err = StageError(f"stage {s!r} failed: {msg}", file=str(spec.file), trial=spec.name)

@@ -256,20 +256,28 @@ def _film(w_film: Walk, side: str, geo, lab: LabConfig, layout) -> PressureFrame
     return PressureFrames(vals, pitch=layout.pitch, rate=lab.film_rate, side=side, mask=layout.mask)
 
 
-def _spatiotemporal(w: Walk, p: WalkerParams, trial: str) -> list[dict]:
-    """Exact spatiotemporal values per side and cycle (cycle = from one foot strike to the next
-    of the same side, numbered from 1 within the trial)."""
+def _spatiotemporal(w: Walk, p: WalkerParams, trial: str, heel_at) -> list[dict]:
+    """Exact spatiotemporal values per side and cycle (a cycle runs from one foot strike to the
+    next of the same side, numbered from 1 within the trial), defined as gaitlab measures them:
+    lengths and widths between the heel markers at the exact strike times (``heel_at(side, t)``
+    evaluates the walker there)."""
     rows = []
     T, ts = p.stride_time, p.stance_fraction * p.stride_time
-    for side in ("left", "right"):
-        strikes = w.events[side]["foot_strike"]
-        for k, t0 in enumerate(strikes[:-1], start=1):
-            if t0 + T > w.t[-1]:
+    ev = w.events
+    for side, other in (("left", "right"), ("right", "left")):
+        strikes = ev[side]["foot_strike"]
+        for k, (t0, t1) in enumerate(zip(strikes[:-1], strikes[1:]), start=1):
+            c_on = ev[other]["foot_strike"][(ev[other]["foot_strike"] > t0) & (ev[other]["foot_strike"] < t1)]
+            offs = ev[side]["foot_off"][(ev[side]["foot_off"] > t0) & (ev[side]["foot_off"] < t1)]
+            c_off = ev[other]["foot_off"][(ev[other]["foot_off"] > t0) & (ev[other]["foot_off"] < t1)]
+            if t1 > w.t[-1] or not (c_on.size and offs.size and c_off.size):
                 continue
-            vals = {"walking_speed": (p.speed, "m/s"), "cadence": (p.cadence, "steps/min"),
-                    "stride_length": (p.stride_length, "m"), "step_length": (p.stride_length / 2, "m"),
-                    "step_width": (p.step_width, "m"), "stance_percent": (100 * p.stance_fraction, "%"),
-                    "double_support_percent": (100 * 2 * (ts - T / 2) / T, "%")}
+            h1, hc = heel_at(side, t1), heel_at(other, c_on[0])
+            h0 = heel_at(side, t0)
+            vals = {"walking_speed": (abs(h1[0] - h0[0]) / (t1 - t0), "m/s"), "cadence": (120.0 / (t1 - t0), "steps/min"),
+                    "stride_length": (abs(h1[0] - h0[0]), "m"), "step_length": (abs(h1[0] - hc[0]), "m"),
+                    "step_width": (abs(h1[1] - hc[1]), "m"), "stance_percent": (100 * (offs[0] - t0) / (t1 - t0), "%"),
+                    "double_support_percent": (100 * ((c_off[0] - t0) + (offs[0] - c_on[0])) / (t1 - t0), "%")}
             rows += [dict(trial=trial, side=side, cycle=k, metric=m, value=v, unit=u) for m, (v, u) in vals.items()]
     return rows
 
@@ -454,7 +462,12 @@ def write_session(folder: str | os.PathLike, *, seed: int = 0, treadmill: bool =
                 arrays[f"film_cop_{side}"] = wf.foot_cop[side]
         write_trial(name, kind, w.kin, w.t, analog, plates, _events_of(w), arrays, films=film_objs, gaps=gaps)
         plate_metrics(name, ptruth)
-        metrics.extend(_spatiotemporal(w, pw, name))
+        def heel_at(side, t, _c=c, _pw=pw, _slip=slip, _pull=pull):
+            we = evaluate(_pw, geo, segp, mass, _c["t0"], _c["period"], _c["x"], _c["y"], np.array([t]),
+                          _slip, _pull, 0.0, _c["z_shift"])
+            seg, local = mset[f"{side[0].upper()}HEE"]
+            return we.kin.origin[seg].v[0] + we.kin.R[seg].v[0] @ local
+        metrics.extend(_spatiotemporal(w, pw, name, heel_at))
         return w
 
     # several walks at slightly different speeds (cadence kept), as a subject varies

@@ -15,7 +15,7 @@ so velocities and accelerations are exact):
    prescribed joint rotations.
 4. Ground reactions from the whole-body dynamics: F = Σ mᵢ(aᵢ + g ẑ) − F_ext, and the moment
    about the COM from dH/dt. They are shared between the feet in double support by the weight
-   shift G(t) (0 at heel strike, 1 at the other foot's toe off; quintic smoothstep). The net
+   shift G(t) (0 at heel strike, 1 at the other foot's toe off; see :func:`_loads`). The net
    COP and the total free moment are exact. Each foot's COP is its nominal path plus one common
    correction δ (reported as ``cop_correction``; small once the pelvis solve has converged).
 
@@ -33,6 +33,8 @@ from . import jets as J
 
 G = 9.81
 SEGMENTS = tuple(SEGMENTS_15)
+#: shape of the double-support weight shift (0: linear; 1: zero slope at the ends)
+WEIGHT_SHIFT_A = 0.5
 PARENT = {"pelvis": None, "trunk": "pelvis", "head": "trunk",
           "thigh_l": "pelvis", "thigh_r": "pelvis", "shank_l": "thigh_l", "shank_r": "thigh_r",
           "foot_l": "shank_l", "foot_r": "shank_r", "toes_l": "foot_l", "toes_r": "foot_r",
@@ -512,8 +514,9 @@ def _loads(t: np.ndarray, p: WalkerParams, feet: dict, dyn: Dynamics):
     """Share the total ground reaction between the feet; COPs and free moments.
 
     Single support: the stance foot takes everything. Double support: the leading foot (the
-    one that struck last, i.e. with the smaller stance phase) takes G = S5(u), u running 0 → 1
-    from its heel strike to the other foot's toe off; the trailing foot takes 1 − G.
+    one that struck last, i.e. with the smaller stance phase) takes G(u) = u − a sin(2πu)/2π
+    (a = :data:`WEIGHT_SHIFT_A`), u running 0 → 1 from its heel strike to the other foot's toe
+    off; the trailing foot takes 1 − G.
     """
     n = len(t)
     T, ts = p.stride_time, p.stance_fraction * p.stride_time
@@ -523,7 +526,9 @@ def _loads(t: np.ndarray, p: WalkerParams, feet: dict, dyn: Dynamics):
     lead_left = both & (np.nan_to_num(sl, nan=9) < np.nan_to_num(sr, nan=9))
     s_lead = np.where(lead_left, sl, sr)
     u = np.clip(np.nan_to_num(s_lead) * ts / (ts - 0.5 * T), 0.0, 1.0)
-    g = 6 * u ** 5 - 15 * u ** 4 + 10 * u ** 3
+    # weight shift: sigmoid in the middle, slope ½ at both ends, so a foot's load rises from
+    # zero at heel strike and falls to zero at toe off briskly, as plates record it
+    g = u - WEIGHT_SHIFT_A * np.sin(2 * np.pi * u) / (2 * np.pi)
     w_l = np.where(in_l & ~in_r, 1.0, 0.0)
     w_l = np.where(both, np.where(lead_left, g, 1.0 - g), w_l)
     w = {"left": w_l, "right": np.where(in_r, 1.0 - w_l, 0.0)}
