@@ -210,17 +210,41 @@ def pig_lower_body(markers, *, leg_length: dict | float | None = None, knee_widt
         methods.update({f"hip{sg}": "davis_regression", f"knee{sg}": "chord", f"ankle{sg}": "chord"})
         for seg, prox, dist, lateral in (("thigh", hjc[side], kjc, m(f"{S}KNE")),
                                          ("shank", kjc, ajc, m(f"{S}ANK"))):
-            z = _unit(prox - dist)
-            y = lat * (lateral - dist)
-            y = _unit(y - np.einsum("ni,ni->n", y, z)[:, None] * z)
-            x = np.cross(y, z)
-            rot[seg + sg], org[seg + sg] = np.stack([x, y, z], axis=2), prox
+            rot[seg + sg], org[seg + sg] = _frame(prox, dist, lat * (lateral - dist)), prox
         x = _unit(m(f"{S}TOE") - ajc)
         y0 = rot["shank" + sg][:, :, 1]
         y = _unit(y0 - np.einsum("ni,ni->n", y0, x)[:, None] * x)
         z = np.cross(x, y)
         rot["foot" + sg], org["foot" + sg] = np.stack([x, y, z], axis=2), ajc
     return ModelPoses(rot, org, jc, methods)
+
+
+def _centre(poses, prox: str, dist: str, joint: str, calibration, fallback, methods, residual,
+            fallback_method: str):
+    """A joint centre's trajectory (n, 3): the session's functional centre (fixed in the distal
+    cluster frame of the static), else SCoRE over this trial when well conditioned, else
+    ``fallback()``; records the method and the SCoRE residual."""
+    from .joints import score
+    a, b = poses.segments.index(prox), poses.segments.index(dist)
+    fun = calibration.centres.get(joint) if calibration is not None else None
+    if fun is not None and calibration.references is not None:
+        methods[joint], residual[joint] = "score_functional", calibration.residual[joint]
+        return np.einsum("nij,j->ni", poses.rotation[:, b], fun[1]) + poses.origin[:, b]
+    c = score(poses.rotation[:, a], poses.origin[:, a], poses.rotation[:, b], poses.origin[:, b])
+    if c.conditioning >= SCORE_MIN_CONDITIONING:
+        methods[joint], residual[joint] = "score", c.residual
+        return c.trajectory
+    methods[joint] = fallback_method
+    return fallback()
+
+
+def _frame(proximal: np.ndarray, distal: np.ndarray, y_direction: np.ndarray) -> np.ndarray:
+    """Segment rotation (n, 3, 3): z from the distal to the proximal centre, y along
+    ``y_direction`` made orthogonal to z, x = y × z."""
+    from .joints import _unit
+    z = _unit(proximal - distal)
+    y = _unit(y_direction - np.einsum("ni,ni->n", y_direction, z)[:, None] * z)
+    return np.stack([np.cross(y, z), y, z], axis=2)
 
 
 #: segments of the synthetic lab's cluster model that the lower-body stages use
@@ -275,7 +299,7 @@ def cluster_lower_body(markers, poses=None, calibration: "SessionCalibration | N
     -------
     ModelPoses, and the SCoRE residual (m) of each hip.
     """
-    from .joints import _unit, harrington_hjc, pelvis_frame, score
+    from .joints import _unit, harrington_hjc, pelvis_frame
     from .tracking import track
     if poses is None:
         refs = {s: dict(zip(labels, cluster_shape(markers, labels)))
@@ -284,25 +308,17 @@ def cluster_lower_body(markers, poses=None, calibration: "SessionCalibration | N
     mk = poses.filled
     o_p, R_p = pelvis_frame(mk["LASI"], mk["RASI"], mk["SACR"])
     rot, org, jc, methods, residual = {"pelvis": R_p}, {"pelvis": o_p}, {}, {}, {}
-    ip = poses.segments.index("pelvis")
     for side, S, sg in (("left", "L", "_l"), ("right", "R", "_r")):
         lat = 1.0 if side == "left" else -1.0
         it = poses.segments.index("thigh" + sg)
-        c = score(poses.rotation[:, ip], poses.origin[:, ip], poses.rotation[:, it], poses.origin[:, it])
-        fun = calibration.centres.get("hip" + sg) if calibration is not None else None
-        if fun is not None and calibration.references is not None:
-            # the session's functional centre, fixed in the thigh cluster frame of the static
-            hjc = np.einsum("nij,j->ni", poses.rotation[:, it], fun[1]) + poses.origin[:, it]
-            methods["hip" + sg] = "score_functional"
-            residual["hip" + sg] = calibration.residual["hip" + sg]
-        elif c.conditioning >= SCORE_MIN_CONDITIONING:
-            hjc, methods["hip" + sg] = c.trajectory, "score"
-            residual["hip" + sg] = c.residual
-        else:                      # too little hip motion (a static trial): regression
+
+        def regression(side=side, S=S):   # too little hip motion (a static trial)
             with np.errstate(invalid="ignore"):
                 ll = float(np.nanpercentile(np.linalg.norm(mk[f"{S}ASI"] - mk[f"{S}ANK"], axis=1), 95)) + 0.04
-            hjc = harrington_hjc(mk["LASI"], mk["RASI"], mk["LPSI"], mk["RPSI"], leg_length=ll)[side]
-            methods["hip" + sg] = "harrington"
+            return harrington_hjc(mk["LASI"], mk["RASI"], mk["LPSI"], mk["RPSI"], leg_length=ll)[side]
+
+        hjc = _centre(poses, "pelvis", "thigh" + sg, "hip" + sg, calibration, regression, methods,
+                      residual, "harrington")
         kjc = 0.5 * (mk[f"{S}KNE"] + mk[f"{S}KNM"])
         ajc = 0.5 * (mk[f"{S}ANK"] + mk[f"{S}ANM"])
         jc.update({"hip" + sg: hjc, "knee" + sg: kjc, "ankle" + sg: ajc})
@@ -310,7 +326,6 @@ def cluster_lower_body(markers, poses=None, calibration: "SessionCalibration | N
         knee_axis = calibration.axes.get("knee" + sg) if calibration is not None else None
         for seg, prox, dist, latm, medm in (("thigh", hjc, kjc, f"{S}KNE", f"{S}KNM"),
                                            ("shank", kjc, ajc, f"{S}ANK", f"{S}ANM")):
-            z = _unit(prox - dist)
             y = lat * (mk[latm] - mk[medm])
             if seg == "thigh" and knee_axis is not None and calibration.references is not None:
                 # the session's functional (SARA) knee axis, in the thigh cluster frame, with
@@ -318,8 +333,7 @@ def cluster_lower_body(markers, poses=None, calibration: "SessionCalibration | N
                 a_lab = np.einsum("nij,j->ni", poses.rotation[:, it], knee_axis[1])
                 y = a_lab * np.sign(np.nanmean(np.einsum("ni,ni->n", a_lab, y)))
                 methods["knee_axis" + sg] = "sara_functional"
-            y = _unit(y - np.einsum("ni,ni->n", y, z)[:, None] * z)
-            rot[seg + sg], org[seg + sg] = np.stack([np.cross(y, z), y, z], axis=2), prox
+            rot[seg + sg], org[seg + sg] = _frame(prox, dist, y), prox
         # foot: x from the heel to the toe marker, y along the metatarsal heads (MT1→MT5
         # laterally on the left), so ankle inversion is measured, not assumed zero
         x = _unit(mk[f"{S}TOE"] - mk[f"{S}HEE"])
@@ -334,41 +348,27 @@ def cluster_lower_body(markers, poses=None, calibration: "SessionCalibration | N
 def _cluster_upper_body(mk, poses, rot, org, jc, methods, residual, calibration=None) -> None:
     """Trunk (z from mid(T10, STRN) to mid(C7, CLAV), y along RSHO→LSHO), shoulders by SCoRE
     (or below the acromion marker), elbows and wrists at the epicondyle and styloid midpoints."""
-    from .joints import _unit, score
+    from .joints import _unit
     top, bottom = 0.5 * (mk["C7"] + mk["CLAV"]), 0.5 * (mk["T10"] + mk["STRN"])
     z = _unit(top - bottom)
     y = mk["LSHO"] - mk["RSHO"]
     y = _unit(y - np.einsum("ni,ni->n", y, z)[:, None] * z)
     R_t = np.stack([np.cross(y, z), y, z], axis=2)
     rot["trunk"], org["trunk"] = R_t, bottom
-    it = poses.segments.index("trunk")
     for side, S, sg in (("left", "L", "_l"), ("right", "R", "_r")):
         if "upper_arm" + sg not in poses.segments or "forearm" + sg not in poses.segments:
             continue
         lat = 1.0 if side == "left" else -1.0
-        iu = poses.segments.index("upper_arm" + sg)
-        c = score(poses.rotation[:, it], poses.origin[:, it], poses.rotation[:, iu], poses.origin[:, iu])
-        fun = calibration.centres.get("shoulder" + sg) if calibration is not None else None
-        if fun is not None and calibration.references is not None:
-            sjc = np.einsum("nij,j->ni", poses.rotation[:, iu], fun[1]) + poses.origin[:, iu]
-            methods["shoulder" + sg] = "score_functional"
-            residual["shoulder" + sg] = calibration.residual["shoulder" + sg]
-        elif c.conditioning >= SCORE_MIN_CONDITIONING:
-            sjc, methods["shoulder" + sg] = c.trajectory, "score"
-            residual["shoulder" + sg] = c.residual
-        else:
-            sjc = mk[f"{S}SHO"] - SHOULDER_BELOW_ACROMION * R_t[:, :, 2]
-            methods["shoulder" + sg] = "acromion_offset"
+        sjc = _centre(poses, "trunk", "upper_arm" + sg, "shoulder" + sg, calibration,
+                      lambda S=S: mk[f"{S}SHO"] - SHOULDER_BELOW_ACROMION * R_t[:, :, 2],
+                      methods, residual, "acromion_offset")
         ejc = 0.5 * (mk[f"{S}ELB"] + mk[f"{S}ELM"])
         wjc = 0.5 * (mk[f"{S}WRA"] + mk[f"{S}WRB"])
         jc.update({"shoulder" + sg: sjc, "elbow" + sg: ejc, "wrist" + sg: wjc})
         methods.update({"elbow" + sg: "epicondyle_midpoint", "wrist" + sg: "styloid_midpoint"})
         for seg, prox, dist, latm, medm in (("upper_arm", sjc, ejc, f"{S}ELB", f"{S}ELM"),
                                            ("forearm", ejc, wjc, f"{S}WRA", f"{S}WRB")):
-            zz = _unit(prox - dist)
-            yy = lat * (mk[latm] - mk[medm])
-            yy = _unit(yy - np.einsum("ni,ni->n", yy, zz)[:, None] * zz)
-            rot[seg + sg], org[seg + sg] = np.stack([np.cross(yy, zz), yy, zz], axis=2), prox
+            rot[seg + sg], org[seg + sg] = _frame(prox, dist, lat * (mk[latm] - mk[medm])), prox
 
 
 # ------------------------------------------------------------------ session calibration
