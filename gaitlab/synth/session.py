@@ -462,11 +462,18 @@ def write_session(folder: str | os.PathLike, *, seed: int = 0, treadmill: bool =
                 arrays[f"film_cop_{side}"] = wf.foot_cop[side]
         write_trial(name, kind, w.kin, w.t, analog, plates, _events_of(w), arrays, films=film_objs, gaps=gaps)
         plate_metrics(name, ptruth)
-        def heel_at(side, t, _c=c, _pw=pw, _slip=slip, _pull=pull):
-            we = evaluate(_pw, geo, segp, mass, _c["t0"], _c["period"], _c["x"], _c["y"], np.array([t]),
-                          _slip, _pull, 0.0, _c["z_shift"])
-            seg, local = mset[f"{side[0].upper()}HEE"]
-            return we.kin.origin[seg].v[0] + we.kin.R[seg].v[0] @ local
+        # heel markers at every foot strike, in one evaluation of the walker at those times
+        strike_t = np.concatenate([w.events[sd]["foot_strike"] for sd in ("left", "right")])
+        we = evaluate(pw, geo, segp, mass, c["t0"], c["period"], c["x"], c["y"], strike_t,
+                      slip, pull, 0.0, c["z_shift"])
+        heels = {}
+        for sd in ("left", "right"):
+            seg, local = mset[f"{sd[0].upper()}HEE"]
+            pos = we.kin.origin[seg].v + np.einsum("nij,j->ni", we.kin.R[seg].v, local)
+            heels.update({(sd, float(t)): pos[i] for i, t in enumerate(strike_t)})
+
+        def heel_at(side, t):
+            return heels[(side, float(t))]
         metrics.extend(_spatiotemporal(w, pw, name, heel_at))
         return w
 

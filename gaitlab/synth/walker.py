@@ -146,13 +146,28 @@ def where(mask, a: J.Jet, b: J.Jet) -> J.Jet:
     return J.Jet(np.where(mm, a.v, b.v), np.where(mm, a.d, b.d), np.where(mm, a.dd, b.dd))
 
 
+_ROT_SLOTS = {  # (row, col) of cos, −sin, sin and the unit entry for each axis
+    "x": ((1, 1), (2, 2), (1, 2), (2, 1), (0, 0)),
+    "y": ((0, 0), (2, 2), (2, 0), (0, 2), (1, 1)),
+    "z": ((0, 0), (1, 1), (0, 1), (1, 0), (2, 2)),
+}
+
+
 def rot(axis: str, angle: J.Jet) -> J.Jet:
+    """Rotation matrices (n, 3, 3) about a coordinate axis, with their time derivatives."""
     c, s = J.cos(angle), J.sin(angle)
-    o, z = J.const(np.ones(angle.shape)), J.const(np.zeros(angle.shape))
-    rows = {"x": [[o, z, z], [z, c, -s], [z, s, c]],
-            "y": [[c, z, s], [z, o, z], [-s, z, c]],
-            "z": [[c, -s, z], [s, c, z], [z, z, o]]}[axis]
-    return J.stack([J.stack(r, -1) for r in rows], -2)
+    (c1, c2, ms, ps, one) = _ROT_SLOTS[axis]
+    out = []
+    for k, (cc, ss) in enumerate(((c.v, s.v), (c.d, s.d), (c.dd, s.dd))):
+        m = np.zeros(angle.shape + (3, 3))
+        m[(..., *c1)] = cc
+        m[(..., *c2)] = cc
+        m[(..., *ms)] = -ss
+        m[(..., *ps)] = ss
+        if k == 0:
+            m[(..., *one)] = 1.0
+        out.append(m)
+    return J.Jet(*out)
 
 
 def cardan(seq: str, a, b, c) -> J.Jet:
