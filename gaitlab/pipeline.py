@@ -32,7 +32,6 @@ import io
 import json
 import os
 import platform
-import sys
 import time
 import tomllib
 from dataclasses import dataclass, field, replace

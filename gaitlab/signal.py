@@ -202,7 +202,7 @@ def lag(signal: np.ndarray, reference: np.ndarray, *, rate: float, max_lag: floa
     a = np.nan_to_num(np.asarray(signal, float))
     b = np.nan_to_num(np.asarray(reference, float))
     k = int(np.ceil(max_lag * rate))
-    best, corr = None, []
+    corr = []
     for s in range(-k, k + 1):
         if s >= 0:
             x, y = a[s:], b[:len(a) - s] if len(b) >= len(a) - s else b

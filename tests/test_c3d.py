@@ -10,7 +10,6 @@ import pytest
 from gaitlab.errors import C3DError, InputError
 from gaitlab.forceplates import plate_axes
 from gaitlab.io.c3d import inspect_c3d, read_trial, write_c3d
-from gaitlab.synth import demo_walk, plate_channels
 from gaitlab.trial import Analogs, ForcePlate, Markers, Trial
 
 # Files are stored as 32-bit floats: a coordinate of a few metres written in mm keeps about

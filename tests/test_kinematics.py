@@ -156,7 +156,6 @@ def test_session_calibration_from_static_and_functional_trials(lab, tmp_path):
     """The pipeline calibrates once per session: cluster references from the static trial and
     hip and shoulder centres from the functional trials (SCoRE, residual < 2 mm at 0.5 mm
     noise), used by every trial, the static one included (its thigh length within 0.2 %)."""
-    import json
     from gaitlab.pipeline import run
     [res] = run(lab, tmp_path / "out")
     m = json.loads((res.out / "manifest.json").read_text())
@@ -178,9 +177,8 @@ def test_session_calibration_from_static_and_functional_trials(lab, tmp_path):
 def test_sara_knee_axes_and_scaled_inertia(lab, tmp_path):
     """Functional knee axes by SARA (from func_knee) are used for the thigh frames; segment
     parameters scale with the measured lengths (de Leva: mass fractions, radii ∝ length)."""
-    import json
     import gaitlab
-    from gaitlab.body import calibrate, segment_parameters
+    from gaitlab.body import segment_parameters
     from gaitlab.pipeline import run
     [res] = run(lab, tmp_path / "out")
     m = json.loads((res.out / "manifest.json").read_text())

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from gaitlab.synth import LabConfig, write_session
-from gaitlab.synth.walker import JOINTS, SEGMENTS
+from gaitlab.synth.walker import SEGMENTS
 
 NOISE_FREE = LabConfig(marker_noise=0.0, plate_noise=0.0, gap_markers=0)
 G = 9.81
@@ -196,7 +196,7 @@ def test_walker_looks_like_walking(overground):
     """Speed 1.2–1.4 m/s, cadence 100–120 steps/min, step width ~0.1 m, arm swing, peak Fz."""
     meta = _meta(overground)
     z = _truth(overground, "walk01")
-    strikes_l, strikes_r = z["event_left_foot_strike"], z["event_right_foot_strike"]
+    strikes_l = z["event_left_foot_strike"]
     t = z["time"]
     sel = (t >= strikes_l[0]) & (t < strikes_l[-1])
     speed = z["com_vel"][sel, 0].mean()

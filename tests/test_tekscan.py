@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 
 from gaitlab.errors import PressureFileError
-from gaitlab.io.tekscan import inspect_pressure, read_asf, read_npz, read_pressure, write_asf, write_npz
+from gaitlab.io.tekscan import inspect_pressure, read_asf, read_pressure, write_asf, write_npz
 from gaitlab.trial import PressureFrames
 
 

@@ -85,7 +85,6 @@ def film_frames(fz: np.ndarray, cop_foot: np.ndarray, layout: FilmLayout, *, gai
     noise_threshold : float
         Pa: sensels below it read zero (0.1 kPa by default).
     """
-    n = len(fz)
     cx = np.nan_to_num(cop_foot[:, 0])
     cy = np.nan_to_num(cop_foot[:, 1])
     w = region_weights(cx, layout)                                # (n, 4)

@@ -132,7 +132,6 @@ def matmul(a: Jet, b: Jet) -> Jet:
 
 def stack(items, axis=-1) -> Jet:
     items = [_j(x) for x in items]
-    n = max(x.v.ndim for x in items)
     shape = np.broadcast_shapes(*[x.shape for x in items])
     b = lambda a: np.broadcast_to(a, shape)  # noqa: E731
     return Jet(np.stack([b(x.v) for x in items], axis), np.stack([b(x.d) for x in items], axis),

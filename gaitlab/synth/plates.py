@@ -100,13 +100,12 @@ def demo_walk(*, seed: int = 0, mass: float = 70.0, height: float = 1.75, speed:
 
     # plates: 0.5 m long along x, 0.4 m wide, in the walkway
     plates_x = (1.10, 1.62)
-    corners_all, truths, channels, plates = [], [], [], []
+    corners_all, truths, plates = [], [], []
     cal = np.eye(6) + rng.normal(0, 0.01, (6, 6))
     cal[:3] *= 1.5
     cal[3:] *= 700.0
     origin = np.array([0.001, -0.0008, -0.040])
     events = {"times": [], "kinds": [], "sides": []}
-    strike_phase = {"left": 0.0, "right": 0.5}
     for i, cx in enumerate(plates_x):
         c = np.array([[cx + 0.25, -0.2, 0], [cx - 0.25, -0.2, 0], [cx - 0.25, 0.2, 0], [cx + 0.25, 0.2, 0]])
         # plate x̂ = c1 − c2 = +x lab; ẑ = x̂ × (c1 − c4) = x × (−0.4 y) = −z: into the floor

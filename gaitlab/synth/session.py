@@ -30,7 +30,7 @@ from ..trial import Analogs, Events, ForcePlate, Markers, PressureFrames, Subjec
 from . import jets as J
 from .film import REGIONS, film_frames, film_layout
 from .markers import marker_set
-from .walker import (JOINTS, SEGMENTS, Pull, SlipSpec, Walk, WalkerParams, apply, evaluate,
+from .walker import (JOINTS, SEGMENTS, Pull, SlipSpec, Walk, WalkerParams, evaluate,
                      generate_walk, geometry, inertia, joint_rotation, pose_kinematics, dynamics,
                      standing_height, s5, clip01)
 
@@ -262,7 +262,6 @@ def _spatiotemporal(w: Walk, p: WalkerParams, trial: str, heel_at) -> list[dict]
     lengths and widths between the heel markers at the exact strike times (``heel_at(side, t)``
     evaluates the walker there)."""
     rows = []
-    T, ts = p.stride_time, p.stance_fraction * p.stride_time
     ev = w.events
     for side, other in (("left", "right"), ("right", "left")):
         strikes = ev[side]["foot_strike"]
@@ -479,8 +478,8 @@ def write_session(folder: str | os.PathLike, *, seed: int = 0, treadmill: bool =
 
     # several walks at slightly different speeds (cadence kept), as a subject varies
     speeds = [p.speed + 0.05 * (k - (lab.n_walks - 1) / 2) for k in range(lab.n_walks)]
-    walks = [walk_trial(f"walk{k + 1:02d}", "walk", lab.walk_strides, pw=replace(p, speed=v))
-             for k, v in enumerate(speeds)]
+    for k, v in enumerate(speeds):
+        walk_trial(f"walk{k + 1:02d}", "walk", lab.walk_strides, pw=replace(p, speed=v))
     if special_trials and not treadmill:
         T = p.stride_time
         t_off = 2 * T + 0.5 * T + p.stance_fraction * T - T   # a right toe off in stride 2
@@ -488,7 +487,7 @@ def write_session(folder: str | os.PathLike, *, seed: int = 0, treadmill: bool =
                     point=(0.0, 0.0, geo.lengths["trunk"] - 0.03 * p.height))
         walk_trial("perturbation", "perturbation", 8, pull=pull, films=False, gaps=False)
         slip = SlipSpec(side="left", stride=3, distance=0.25, onset=0.03, duration=0.25)
-        ws = walk_trial("slip", "slip", 6, slip=slip, films=False, gaps=False)
+        walk_trial("slip", "slip", 6, slip=slip, films=False, gaps=False)
         metrics.append(dict(trial="slip", side="left", cycle="", metric="slip_distance", value=slip.distance, unit="m"))
         metrics.append(dict(trial="slip", side="left", cycle="", metric="peak_slip_velocity",
                             value=1.875 * slip.distance / slip.duration, unit="m/s"))
