@@ -133,3 +133,29 @@ def surface_wrench(force: np.ndarray, moment_centre: np.ndarray, *, threshold: f
     cop[~loaded] = np.nan
     free[~loaded] = 0.0
     return cop, free, loaded
+
+
+def estimate_body_mass(plates, *, strikes=None, g: float = 9.81, min_fraction: float = 0.95) -> float | None:
+    """Body mass (kg) from the mean total vertical force, where the plates carry the whole body.
+
+    Parameters
+    ----------
+    plates : sequence of ForcePlate (same rate and start)
+    strikes : array of foot-strike times of one side (s), optional
+        With them, the mean is taken over the whole strides between the first and the last (a
+        treadmill, or a walkway where every step lands on a plate); without, over the whole
+        record (a static trial).
+    min_fraction : float
+        The estimate is refused (None) unless the summed vertical force exceeds 20 N in at least
+        this fraction of the window: feet off the plates would bias it low.
+    """
+    if not plates:
+        return None
+    fz = sum(np.nan_to_num(p.force[:, 2]) for p in plates)
+    t = plates[0].time
+    sel = np.ones_like(fz, bool)
+    if strikes is not None and len(strikes) >= 2:
+        sel = (t >= strikes[0]) & (t < strikes[-1])
+    if sel.sum() < 2 or (fz[sel] > 20.0).mean() < min_fraction:
+        return None
+    return float(fz[sel].mean() / g)

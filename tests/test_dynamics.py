@@ -68,3 +68,31 @@ def test_pelvis_balances_top_down_and_bottom_up(truth):
     assert np.abs(M - need_M).max() / mass < 1e-6
     # and the hip moments are of walking size (tens of N·m), i.e. the test is not vacuous
     assert 20 < np.abs(hip_moments["left"]).max() < 300
+
+
+def test_quiet_standing_and_mass_estimate(tmp_path):
+    """Quiet standing (synthetic static trial, read by gaitlab): F = m·g within 0.5 % and the
+    COP under the COM within 5 mm (issue); the body mass estimated from the plates over whole
+    strides on a treadmill within 0.5 %, refused overground where steps miss the plates."""
+    import gaitlab
+    from gaitlab.events import gait_events
+    from gaitlab.forceplates import estimate_body_mass
+    from gaitlab.signal import filtered_markers
+    d = write_session(tmp_path / "og", seed=9, lab=LabConfig(n_walks=1), special_trials=False)
+    meta = json.loads((d / "truth" / "truth.json").read_text())
+    m = meta["subject"]["mass_kg"]
+    st = gaitlab.read_trial(d / "static.c3d")
+    fz = sum(p.force[:, 2] for p in st.force_plates)
+    assert np.abs(fz / (m * 9.81) - 1).max() < 0.005
+    loaded = [p for p in st.force_plates if p.loaded.any()]
+    assert len(loaded) == 1
+    com = np.load(d / "truth" / "static.npz")["com"][0]
+    assert np.nanmax(np.abs(loaded[0].cop[:, :2] - com[:2])) < 0.005
+    assert abs(estimate_body_mass(st.force_plates) / m - 1) < 0.005
+    walk = gaitlab.read_trial(d / "walk01.c3d")
+    assert estimate_body_mass(walk.force_plates) is None
+    tm = write_session(tmp_path / "tm", seed=9, treadmill=True, lab=LabConfig(n_walks=1))
+    t = gaitlab.read_trial(tm / "walk01.c3d")
+    ev = gait_events(t, filtered_markers(t))
+    est = estimate_body_mass(t.force_plates, strikes=ev.events.of("foot_strike", "left"))
+    assert abs(est / m - 1) < 0.005
