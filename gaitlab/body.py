@@ -173,7 +173,7 @@ def pig_lower_body(markers, *, leg_length: dict | float | None = None, knee_widt
     ----------
     markers : Markers (lab frame, m); needs :data:`PIG_LOWER` and SACR or LPSI/RPSI.
     """
-    from .joints import chord, davis_hjc, _unit
+    from .joints import _unit, chord, davis_hjc, pelvis_frame
 
     def m(name):
         return markers[name]
@@ -197,7 +197,6 @@ def pig_lower_body(markers, *, leg_length: dict | float | None = None, knee_widt
         leg_length = {"left": float(leg_length), "right": float(leg_length)}
     hjc = {s: davis_hjc(lasi, rasi, sacr, leg_length=leg_length[s], marker_radius=marker_radius)[s]
            for s in ("left", "right")}
-    from .joints import pelvis_frame
     o_p, R_p = pelvis_frame(lasi, rasi, sacr)
     rot, org = {"pelvis": R_p}, {"pelvis": o_p}
     jc = {}

@@ -256,10 +256,7 @@ def gait_events(trial, filtered_markers, *, plate_threshold_n: float = 20.0, min
             if side and not flagged:
                 found[("foot_strike", side)].append(strike)
                 found[("foot_off", side)].append(off)
-    pelvis = None
-    for cand in ("SACR",):
-        if cand in mk:
-            pelvis = mk[cand]
+    pelvis = mk["SACR"] if "SACR" in mk else None
     if pelvis is None and "LPSI" in mk and "RPSI" in mk:
         pelvis = 0.5 * (mk["LPSI"] + mk["RPSI"])
     if pelvis is None and "LASI" in mk and "RASI" in mk:

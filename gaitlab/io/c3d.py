@@ -97,7 +97,6 @@ class _Raw:
     extras: dict[str, ModelOutput]
     analogs: Analogs | None
     plates_cap: list[ForcePlate]                 # in the capture frame
-    plate_normals_up: list[np.ndarray]           # upward normal of each plate, capture frame
     events: Events
     subject: Subject
     x_screen: str | None
@@ -261,7 +260,7 @@ def _read_plates(c, analogs: Analogs | None, *, point_scale: float, point_unit: 
                  problems: list[Problem]):
     n_used = int(_scalar(_param(c, "FORCE_PLATFORM", "USED"), 0) or 0)
     if n_used <= 0:
-        return [], []
+        return []
     types = np.asarray(_param(c, "FORCE_PLATFORM", "TYPE", []), int).ravel()
     corners = np.asarray(_param(c, "FORCE_PLATFORM", "CORNERS", []), float)
     origins = np.asarray(_param(c, "FORCE_PLATFORM", "ORIGIN", []), float)
@@ -269,7 +268,7 @@ def _read_plates(c, analogs: Analogs | None, *, point_scale: float, point_unit: 
     cal = np.asarray(_param(c, "FORCE_PLATFORM", "CAL_MATRIX", []), float)
     zero = np.asarray(_param(c, "FORCE_PLATFORM", "ZERO", [0, 0]), int).ravel()
     zero = tuple(int(z) for z in (list(zero) + [0, 0])[:2])
-    plates, normals = [], []
+    plates = []
     for i in range(n_used):
         p = i + 1
         try:
@@ -381,8 +380,7 @@ def _read_plates(c, analogs: Analogs | None, *, point_scale: float, point_unit: 
             rate=analogs.rate, plate_type=ptype, index=i, channels=tuple(int(k) for k in idx),
             origin=origin, cal_matrix=cal_i, zero=zero, threshold=threshold,
             first_sample_time=analogs.first_sample_time, length_unit=point_unit))
-        normals.append(-r[:, 2])
-    return plates, normals
+    return plates
 
 
 # --------------------------------------------------------------------------------------------
@@ -448,8 +446,9 @@ def _detect_axes(raw: _Raw, vertical: str, forward: str) -> tuple[Transform, lis
     # vertical
     if vertical != "auto":
         up = axis_vector(vertical)
-    elif raw.plate_normals_up:
-        up = axis_vector(axis_name(np.mean(raw.plate_normals_up, axis=0)))
+    elif raw.plates_cap:
+        # the C3D corner order makes each plate's ẑ point into the floor: up is −ẑ
+        up = axis_vector(axis_name(np.mean([-plate_axes(p.corners)[:, 2] for p in raw.plates_cap], axis=0)))
         centres = np.array([p.corners.mean(axis=0) for p in raw.plates_cap])
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", RuntimeWarning)
@@ -531,13 +530,13 @@ def _read_raw(path: Path, *, threshold: float, zero_baseline: bool) -> _Raw:
     labels, pos, extras, scale, point_unit = _read_points(c, problems)
     t0 = (first - 1) / point_rate if point_rate else 0.0
     analogs = _read_analogs(c, analog_rate, t0)
-    plates, normals = _read_plates(c, analogs, point_scale=scale, point_unit=point_unit,
+    plates = _read_plates(c, analogs, point_scale=scale, point_unit=point_unit,
                                    point_rate=point_rate, threshold=threshold,
                                    zero_baseline=zero_baseline, problems=problems)
     stored = _param(c, "GAITLAB", "LAB_FROM_CAPTURE")
     stored = np.asarray(stored, float).reshape(3, 3, order="F") if stored is not None else None
     return _Raw(str(path), point_rate, analog_rate, first, labels, pos, extras, analogs, plates,
-                normals, _read_events(c), _read_subject(c),
+                _read_events(c), _read_subject(c),
                 (_strings(_param(c, "POINT", "X_SCREEN")) or [None])[0], stored, problems)
 
 
