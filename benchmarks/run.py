@@ -85,7 +85,6 @@ def bench_synth(tmp: Path) -> dict:
 
 def bench_tracking(tmp: Path) -> dict:
     """SVD tracking of a 60 s, 200 Hz trial with all 15 segments (86 markers)."""
-    import json
     import numpy as np
     from gaitlab.synth.markers import marker_set
     from gaitlab.synth.walker import WalkerParams, generate_walk, geometry
@@ -107,6 +106,42 @@ def bench_tracking(tmp: Path) -> dict:
             "track_s": round(secs, 3)}
 
 
+def bench_kinetics(tmp: Path) -> dict:
+    """Inverse dynamics of a 60 s, 200 Hz full-body walk (15 segments): spline derivatives of
+    the poses, the tree Newton–Euler, JCS moments and powers — the joint_loads stage's work
+    after its inputs exist."""
+    import types
+    import numpy as np
+    from gaitlab.dynamics import jcs_moment, joint_power, leg_loads, segment_states
+    from gaitlab.synth.walker import SEGMENTS, WalkerParams, generate_walk
+    p = WalkerParams()
+    w = generate_walk(p, duration=60.0, rate=200.0)
+    poses = types.SimpleNamespace(rotation={s: w.kin.R[s].v for s in SEGMENTS},
+                                  origin={s: w.kin.origin[s].v for s in SEGMENTS})
+    ground = {}
+    for side in ("left", "right"):
+        free = np.zeros_like(w.foot_force[side])
+        free[:, 2] = w.foot_free_moment[side]
+        ground[side] = (w.foot_force[side], free, w.foot_cop[side])
+
+    def run():
+        st = segment_states(poses, w.inertia, rate=200.0)
+        loads = leg_loads(st, ground)
+        for sg, side in (("_l", "left"), ("_r", "right")):
+            for j, a, b in (("hip", "pelvis", "thigh"), ("knee", "thigh", "shank"), ("ankle", "shank", "foot")):
+                pa = a if a == "pelvis" else a + sg
+                F, M = loads.proximal[b + sg]
+                jcs_moment(M, poses.rotation[pa], poses.rotation[b + sg], joint=j, side=side)
+                joint_power(M, st[b + sg].omega, st[pa].omega)
+        return st
+
+    total = _median_time(run, repeats=5)
+    st = segment_states(poses, w.inertia, rate=200.0)
+    ne = _median_time(lambda: leg_loads(st, ground), repeats=5)
+    return {"case": "inverse dynamics 60 s at 200 Hz, 15 segments", "frames": len(w.t),
+            "derivatives_and_id_s": round(total, 3), "tree_newton_euler_s": round(ne, 3)}
+
+
 def main() -> None:
     with tempfile.TemporaryDirectory() as d:
         tmp = Path(d)
@@ -114,8 +149,8 @@ def main() -> None:
                                "platform": platform.platform()},
                    "when": time.strftime("%Y-%m-%dT%H:%M:%S"),
                    "cases": [bench_read(tmp), bench_inspect(tmp), bench_pressure(tmp), bench_synth(tmp),
-                             bench_tracking(tmp)]}
-    out = HERE / "results" / "foundation.json"
+                             bench_tracking(tmp), bench_kinetics(tmp)]}
+    out = HERE / "results" / "latest.json"     # foundation.json: the figures of the first issue
     out.write_text(json.dumps(results, indent=2) + "\n")
     print(json.dumps(results, indent=2))
 

@@ -20,7 +20,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-__all__ = ["DE_LEVA", "SegmentParameters", "segment_parameters", "TOE_MASS_FRACTION",
+__all__ = ["DE_LEVA", "SegmentParameters", "segment_parameters", "TOE_MASS_FRACTION", "inertial_model",
            "SEGMENTS_15"]
 
 #: (mass %, COM % from proximal, r_sagittal %, r_transverse %, r_longitudinal %) per sex.
@@ -260,6 +260,7 @@ CLUSTER_LOWER = {
     "upper_arm_r": ("RUA1", "RUA2", "RUA3", "RELB", "RELM"),
     "forearm_l": ("LFA1", "LFA2", "LFA3", "LWRA", "LWRB", "LFIN"),
     "forearm_r": ("RFA1", "RFA2", "RFA3", "RWRA", "RWRB", "RFIN"),
+    "head": ("LFHD", "RFHD", "LBHD", "RBHD"),
 }
 #: shoulder centre below the acromion marker when SCoRE is ill-conditioned (m, along the
 #: trunk's z axis; Plug-in Gait uses the marker radius plus an offset of this order)
@@ -354,6 +355,12 @@ def _cluster_upper_body(mk, poses, rot, org, jc, methods, residual, calibration=
     y = _unit(y - np.einsum("ni,ni->n", y, z)[:, None] * z)
     R_t = np.stack([np.cross(y, z), y, z], axis=2)
     rot["trunk"], org["trunk"] = R_t, bottom
+    if "head" in poses.segments:       # x from the back to the front head markers, y to the left
+        x = 0.5 * (mk["LFHD"] + mk["RFHD"] - mk["LBHD"] - mk["RBHD"])
+        yh = 0.5 * (mk["LFHD"] + mk["LBHD"] - mk["RFHD"] - mk["RBHD"])
+        x = _unit(x)
+        yh = _unit(yh - np.einsum("ni,ni->n", yh, x)[:, None] * x)
+        rot["head"], org["head"] = np.stack([x, yh, np.cross(x, yh)], axis=2), top
     for side, S, sg in (("left", "L", "_l"), ("right", "R", "_r")):
         if "upper_arm" + sg not in poses.segments or "forearm" + sg not in poses.segments:
             continue
@@ -493,3 +500,100 @@ def scaled_segment_parameters(lengths: dict, *, body_mass: float, sex: str = "fe
         direction = +1 if base in ("trunk", "head", "pelvis") else -1
         out[seg] = segment_parameters(seg, body_mass=body_mass, length=float(L), sex=sx, direction=direction)
     return out
+
+
+# ------------------------------------------------------------------ inertia of a model's segments
+
+def _local(R: np.ndarray, origin: np.ndarray, point: np.ndarray) -> np.ndarray:
+    """Median position (3,) of a lab-frame point trajectory (n, 3) in a segment frame."""
+    with np.errstate(invalid="ignore"):
+        return np.nanmedian(np.einsum("nji,nj->ni", R, point - origin), axis=0)
+
+
+def _median_distance(a: np.ndarray, b: np.ndarray) -> float:
+    with np.errstate(invalid="ignore"):
+        d = np.linalg.norm(a - b, axis=1)
+    return float(np.nanmedian(d)) if np.isfinite(d).any() else float("nan")
+
+
+def inertial_model(poses: ModelPoses, markers, *, body_mass: float, sex: str = "female") -> tuple[dict, dict]:
+    """de Leva inertial parameters for the segments a body model tracked.
+
+    Parameters
+    ----------
+    poses : ModelPoses (segment frames and joint centres, lab frame)
+    markers : Markers, m (for the foot's heel and toe, the pelvis and head landmarks)
+    body_mass : float, kg
+    sex : "female" or "male" (other values: the female table)
+
+    Returns
+    -------
+    params : dict segment → SegmentParameters (COM and inertia in the segment frame, the COM
+        from the segment origin)
+    notes : dict segment → how its COM was placed (the approximations, stated)
+
+    Thighs, shanks, upper arms and forearms (with the hand): de Leva's mass, COM and radii
+    scaled by the joint-centre-to-joint-centre length. The foot (one rigid segment with its
+    toes, full de Leva foot mass): COM at de Leva's fraction of the heel→toe marker line,
+    radii of that length. Pelvis (de Leva's lower trunk): COM at the centroid of the hip
+    centres and the ASIS and PSIS (or SACR) midpoints, radii of 0.7 × the ASIS distance — an
+    approximation; the trunk (upper + middle trunk): COM midway between the T10/STRN and
+    C7/CLAV midpoints, radii of that length; the head: COM at its four markers' centroid, radii
+    of 1.3 × that centroid's distance from C7/CLAV. The pelvis, trunk and head approximations
+    enter only the top-down estimate at the hips, whose residual reports them.
+    """
+    sx = sex if sex in DE_LEVA else "female"
+    R, O, J = poses.rotation, poses.origin, poses.joint_centres
+    params, notes = {}, {}
+    distal_joint = {"thigh": "knee", "shank": "ankle", "upper_arm": "elbow", "forearm": "wrist"}
+    for seg in R:
+        base = seg[:-2] if seg.endswith(("_l", "_r")) else seg
+        sg = seg[-2:]
+        S = {"_l": "L", "_r": "R"}.get(sg, "")
+        if base in distal_joint and distal_joint[base] + sg in J:
+            L = _median_distance(O[seg], J[distal_joint[base] + sg])
+            if np.isfinite(L) and L > 0:
+                params[seg] = segment_parameters(seg, body_mass=body_mass, length=L, sex=sx, direction=-1)
+                notes[seg] = "de Leva, joint-centre length"
+        elif base == "foot" and f"{S}TOE" in markers:
+            toe = markers[f"{S}TOE"]
+            heel = markers[f"{S}HEE"] if f"{S}HEE" in markers else None
+            mass_pct, com_pct, r_sag, r_tr, r_lon = _row(sx, "foot")
+            m = body_mass * mass_pct / 100.0
+            if heel is not None and np.isfinite(heel).all(axis=1).mean() > 0.5:
+                L = _median_distance(heel, toe)
+                com = _local(R[seg], O[seg], heel + com_pct / 100.0 * (toe - heel))
+                notes[seg] = "de Leva whole foot (toes included), COM on the heel-toe marker line"
+            else:               # Plug-in Gait dynamic trials often lack the heel marker
+                ankle = O[seg]
+                L = 1.3 * _median_distance(ankle, toe)
+                com = _local(R[seg], O[seg], 0.5 * (ankle + toe))
+                notes[seg] = ("de Leva whole foot; no heel marker: COM midway between the ankle centre "
+                              "and the toe marker, length 1.3 x their distance (approximate)")
+            if not np.isfinite(com).all() or not np.isfinite(L):
+                continue
+            r = np.array([r_lon, r_sag, r_tr]) / 100.0 * L
+            params[seg] = SegmentParameters(m, com, np.diag(m * r ** 2), L)
+        elif base == "pelvis" and "hip_l" in J and "hip_r" in J and "LASI" in markers and "RASI" in markers:
+            back = (0.5 * (markers["LPSI"] + markers["RPSI"]) if "LPSI" in markers and "RPSI" in markers
+                    else markers["SACR"] if "SACR" in markers else None)
+            if back is None:
+                continue
+            front = 0.5 * (markers["LASI"] + markers["RASI"])
+            c = 0.25 * (J["hip_l"] + J["hip_r"] + front + back)
+            L = 0.7 * _median_distance(markers["LASI"], markers["RASI"])
+            sp = segment_parameters("pelvis", body_mass=body_mass, length=L, sex=sx, direction=1)
+            params[seg] = SegmentParameters(sp.mass, _local(R[seg], O[seg], c), sp.inertia, L)
+            notes[seg] = "de Leva lower trunk; COM at the centroid of hips, ASIS and PSIS midpoints (approximate)"
+        elif base == "trunk" and all(m in markers for m in ("C7", "CLAV", "T10", "STRN")):
+            L = _median_distance(0.5 * (markers["C7"] + markers["CLAV"]), 0.5 * (markers["T10"] + markers["STRN"]))
+            sp = segment_parameters("trunk", body_mass=body_mass, length=L, sex=sx, direction=1)
+            params[seg] = SegmentParameters(sp.mass, np.array([0.0, 0.0, 0.5 * L]), sp.inertia, L)
+            notes[seg] = "de Leva upper + middle trunk; COM midway T10/STRN to C7/CLAV (approximate)"
+        elif base == "head" and all(m in markers for m in ("LFHD", "RFHD", "LBHD", "RBHD")):
+            c = 0.25 * (markers["LFHD"] + markers["RFHD"] + markers["LBHD"] + markers["RBHD"])
+            L = 1.3 * _median_distance(c, O[seg])
+            sp = segment_parameters("head", body_mass=body_mass, length=L, sex=sx, direction=1)
+            params[seg] = SegmentParameters(sp.mass, _local(R[seg], O[seg], c), sp.inertia, L)
+            notes[seg] = "de Leva head; COM at the head markers' centroid (approximate)"
+    return params, notes

@@ -170,31 +170,6 @@ class GaitEvents:
                 "kinematic_offsets_s": self.kinematic_offsets or {}}
 
 
-def _assign(fp, strike, off, markers) -> tuple[str, float]:
-    """Which foot stood on a plate contact, and how sure: for each foot, the distance from the
-    COP to the nearest of its heel, toe and ankle markers, averaged over the contact (the
-    swinging foot passes close by only briefly); confidence = 1 − nearest/second-nearest."""
-    sel = (fp.time >= strike) & (fp.time <= off) & fp.loaded
-    if not sel.any():
-        return "", 0.0
-    frames = np.clip(np.round((fp.time[sel] - markers.time[0]) * markers.rate).astype(int), 0, markers.n_frames - 1)
-    cop = fp.cop[sel][:, :2]
-    dist = {}
-    for side, S in (("left", "L"), ("right", "R")):
-        names = [f"{S}{m}" for m in ("HEE", "TOE", "ANK") if f"{S}{m}" in markers]
-        if not names:
-            continue
-        pts = np.stack([markers[n][frames, :2] for n in names], axis=1)         # (k, m, 2)
-        d = np.nanmin(np.linalg.norm(pts - cop[:, None, :], axis=2), axis=1)
-        if np.isfinite(d).any():
-            dist[side] = float(np.nanmean(d))
-    if not dist:
-        return "", 0.0
-    order = sorted(dist, key=dist.get)
-    conf = 1.0 if len(order) == 1 else float(1 - dist[order[0]] / max(dist[order[1]], 1e-9))
-    return order[0], conf
-
-
 def _heel_label(markers, S: str) -> str:
     """The heel marker, or the ankle marker where the heel is never seen (Plug-in Gait files
     often lack HEE in dynamic trials)."""
@@ -239,23 +214,28 @@ def spatiotemporal(events: Events, markers) -> list[dict]:
     return rows
 
 
-def gait_events(trial, filtered_markers, *, plate_threshold_n: float = 20.0, min_contact_s: float = 0.1,
-                use_c3d_events: bool = True) -> GaitEvents:
-    """Stage: gait events from the plates and the kinematics, cycles' spatiotemporal metrics."""
+def gait_events(trial, filtered_markers, wrenches=None, *, plate_threshold_n: float = 20.0,
+                min_contact_s: float = 0.1, use_c3d_events: bool = True) -> GaitEvents:
+    """Stage: gait events from the plates and the kinematics, cycles' spatiotemporal metrics.
+
+    The plate contacts and their feet come from ``wrenches`` when that stage ran, else they are
+    found here (:func:`gaitlab.forceplates.assign_feet`); flagged contacts give no events."""
+    from .forceplates import assign_feet
     mk = filtered_markers.markers
-    contacts, found = [], {(k, s): [] for k in ("foot_strike", "foot_off") for s in ("left", "right")}
-    for fp in trial.force_plates:
-        for strike, off in plate_contacts(fp.force[:, 2], rate=fp.rate, t0=fp.first_sample_time,
-                                          threshold=plate_threshold_n, min_contact=min_contact_s):
-            if not (np.isfinite(strike) and np.isfinite(off)):
-                continue
-            side, conf = _assign(fp, strike, off, mk)
-            flagged = conf < 0.5 or not side
-            contacts.append(dict(plate=fp.index + 1, side=side, strike=strike, off=off,
-                                 confidence=round(conf, 3), flagged=bool(flagged)))
-            if side and not flagged:
-                found[("foot_strike", side)].append(strike)
-                found[("foot_off", side)].append(off)
+    found = {(k, s): [] for k in ("foot_strike", "foot_off") for s in ("left", "right")}
+    if wrenches is not None:
+        pcs = list(wrenches.contacts)
+    else:
+        pcs = []
+        for fp in trial.force_plates:
+            cs = plate_contacts(fp.force[:, 2], rate=fp.rate, t0=fp.first_sample_time,
+                                threshold=plate_threshold_n, min_contact=min_contact_s)
+            pcs += assign_feet(fp, mk, [c for c in cs if np.isfinite(c[0]) and np.isfinite(c[1])])
+    contacts = [c.as_dict() for c in pcs]
+    for c in pcs:
+        if not c.flagged:
+            found[("foot_strike", c.side)].append(c.strike)
+            found[("foot_off", c.side)].append(c.off)
     pelvis = mk["SACR"] if "SACR" in mk else None
     if pelvis is None and "LPSI" in mk and "RPSI" in mk:
         pelvis = 0.5 * (mk["LPSI"] + mk["RPSI"])

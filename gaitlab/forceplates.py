@@ -1,8 +1,9 @@
 """Force plates: wrenches, COP and free moment from analog channels (METHODS.md §1).
 
 Pure numpy, vectorised over samples: channel values in, wrenches out. The C3D reader supplies
-the channels and the FORCE_PLATFORM parameters in SI; nothing here reads files. (Plate-to-foot
-assignment joins this module with the kinetics stages.)
+the channels and the FORCE_PLATFORM parameters in SI; nothing here reads files. Plate-to-foot
+assignment and the ``wrenches`` stage (each foot's ground reaction at the marker times) are at
+the end.
 
 Conventions
 -----------
@@ -14,10 +15,13 @@ expressed in the plate frame.
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 __all__ = ["plate_axes", "channels_to_wrench", "surface_wrench", "SUPPORTED_TYPES",
-           "N_CHANNELS"]
+           "N_CHANNELS", "estimate_body_mass", "PlateContact", "assign_feet", "FootWrenches",
+           "foot_wrenches", "wrenches"]
 
 SUPPORTED_TYPES = (1, 2, 3, 4)
 #: Channels each plate type reads.
@@ -159,3 +163,267 @@ def estimate_body_mass(plates, *, strikes=None, g: float = 9.81, min_fraction: f
     if sel.sum() < 2 or (fz[sel] > 20.0).mean() < min_fraction:
         return None
     return float(fz[sel].mean() / g)
+
+
+# ------------------------------------------------------------------ plates to feet
+
+#: a contact is flagged when the COP lies farther than this from its foot's heel–toe line (m)
+#: in more than :data:`COP_OFF_FOOT_FRACTION` of its loaded samples (two feet on one plate)
+COP_OFF_FOOT_M = 0.06
+COP_OFF_FOOT_FRACTION = 0.1
+
+
+def _point_segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Distance (k,) from points p (k, 2) to the segments a–b (k, 2)."""
+    ab = b - a
+    s = np.clip(np.einsum("ki,ki->k", p - a, ab) / np.maximum(np.einsum("ki,ki->k", ab, ab), 1e-12), 0, 1)
+    return np.linalg.norm(p - (a + s[:, None] * ab), axis=1)
+
+
+def _inside(points: np.ndarray, corners: np.ndarray) -> np.ndarray:
+    """Whether points (k, 2) lie inside the convex quadrilateral ``corners`` (4, 2) (either winding)."""
+    c = corners[:, :2]
+    signs = []
+    for i in range(4):
+        a, b = c[i], c[(i + 1) % 4]
+        signs.append((b[0] - a[0]) * (points[:, 1] - a[1]) - (b[1] - a[1]) * (points[:, 0] - a[0]))
+    s = np.stack(signs, 1)
+    return (s >= 0).all(1) | (s <= 0).all(1)
+
+
+@dataclass(frozen=True)
+class PlateContact:
+    """One loaded interval of one plate and the foot that stood on it.
+
+    Attributes
+    ----------
+    plate : int, 1-based plate number
+    side : str, ``"left"``, ``"right"`` or ``""`` (no foot markers)
+    strike, off : float, s (NaN where the contact runs past the record)
+    confidence : float in [0, 1]
+        1 − (mean COP distance to the chosen foot) / (to the other foot).
+    two_feet : bool
+        The COP left the chosen foot's heel–toe line by more than :data:`COP_OFF_FOOT_M` in more
+        than :data:`COP_OFF_FOOT_FRACTION` of the contact, or the other foot was on the plate.
+    partly_off : bool
+        The foot's heel marker at strike or its toe marker at push-off lay outside the plate.
+    """
+    plate: int
+    side: str
+    strike: float
+    off: float
+    confidence: float
+    two_feet: bool = False
+    partly_off: bool = False
+
+    @property
+    def flagged(self) -> bool:
+        """Excluded from kinetics: unsure, two feet, partly off, or cut by the record's ends."""
+        return (not self.side or self.confidence < 0.5 or self.two_feet or self.partly_off
+                or not (np.isfinite(self.strike) and np.isfinite(self.off)))
+
+    def as_dict(self) -> dict:
+        return dict(plate=self.plate, side=self.side, strike=self.strike, off=self.off,
+                    confidence=round(self.confidence, 3), two_feet=self.two_feet,
+                    partly_off=self.partly_off, flagged=self.flagged)
+
+
+def _foot_markers(markers, S: str) -> tuple[str | None, str | None, list[str]]:
+    names = [f"{S}{m}" for m in ("HEE", "TOE", "ANK") if f"{S}{m}" in markers]
+    heel = next((n for n in (f"{S}HEE", f"{S}ANK") if n in markers
+                 and np.isfinite(markers[n]).all(axis=1).mean() > 0.5), None)
+    toe = f"{S}TOE" if f"{S}TOE" in markers else None
+    return heel, toe, names
+
+
+def assign_feet(plate, markers, contacts) -> list[PlateContact]:
+    """Which foot stood on each contact of one plate, with a confidence and flags.
+
+    Parameters
+    ----------
+    plate : ForcePlate
+    markers : Markers (lab frame, m), e.g. the filtered ones
+    contacts : list of (strike, off) in s (:func:`gaitlab.events.plate_contacts`)
+
+    The foot is the one whose heel, toe and ankle markers lie nearest the COP on average over
+    the contact (the swinging foot passes close by only briefly). The contact is flagged
+    ``two_feet`` when the COP strays from that foot's heel–toe line (:data:`COP_OFF_FOOT_M`)
+    — two feet on one plate put it between them — or when the other foot's heel and toe are
+    both over the plate at mid-contact; ``partly_off`` when the heel marker at strike or the
+    toe marker at push-off is outside the plate's corners.
+    """
+    out = []
+    feet = {side: _foot_markers(markers, S) for side, S in (("left", "L"), ("right", "R"))}
+
+    def at(label, t):
+        x = markers[label]
+        return np.column_stack([np.interp(t, markers.time, x[:, k]) for k in range(3)])
+
+    for strike, off in contacts:
+        lo = strike if np.isfinite(strike) else plate.time[0]
+        hi = off if np.isfinite(off) else plate.time[-1]
+        sel = (plate.time >= lo) & (plate.time <= hi) & plate.loaded
+        if not sel.any():
+            out.append(PlateContact(plate.index + 1, "", strike, off, 0.0))
+            continue
+        t = plate.time[sel][:: max(1, int(round(plate.rate / markers.rate)))]
+        cop = plate.cop[sel][:: max(1, int(round(plate.rate / markers.rate)))][:, :2]
+        dist = {}
+        for side, (_, _, names) in feet.items():
+            if not names:
+                continue
+            pts = np.stack([at(n, t)[:, :2] for n in names], axis=1)                # (k, m, 2)
+            d = np.nanmin(np.linalg.norm(pts - cop[:, None, :], axis=2), axis=1)
+            if np.isfinite(d).any():
+                dist[side] = float(np.nanmean(d))
+        if not dist:
+            out.append(PlateContact(plate.index + 1, "", strike, off, 0.0))
+            continue
+        order = sorted(dist, key=dist.get)
+        side = order[0]
+        conf = 1.0 if len(order) == 1 else float(1 - dist[side] / max(dist[order[1]], 1e-9))
+        heel, toe, _ = feet[side]
+        two, part = False, False
+        if heel and toe:
+            d = _point_segment_distance(cop, at(heel, t)[:, :2], at(toe, t)[:, :2])
+            two = bool(np.nanmean(d > COP_OFF_FOOT_M) > COP_OFF_FOOT_FRACTION)
+            k = max(1, len(t) // 5)
+            part = bool(not _inside(at(heel, t[:1])[:, :2], plate.corners).all()
+                        or not _inside(at(toe, t[-k:][:1])[:, :2], plate.corners).all())
+            other = feet[order[1]] if len(order) > 1 else (None, None, [])
+            if other[0] and other[1]:
+                # the other foot standing on the plate (not swinging over it): its heel and toe
+                # over the plate and within 3 cm of their lowest heights, for a tenth of the contact
+                ph, pt = at(other[0], t), at(other[1], t)
+                low = ((ph[:, 2] < np.nanmin(markers[other[0]][:, 2]) + 0.03)
+                       & (pt[:, 2] < np.nanmin(markers[other[1]][:, 2]) + 0.03))
+                on = _inside(ph[:, :2], plate.corners) & _inside(pt[:, :2], plate.corners) & low
+                two = two or bool(on.mean() > COP_OFF_FOOT_FRACTION)
+        out.append(PlateContact(plate.index + 1, side, strike, off, conf, two, part))
+    return out
+
+
+# ------------------------------------------------------------------ wrenches stage
+
+@dataclass(frozen=True)
+class FootWrenches:
+    """Result of the ``wrenches`` stage: the ground reaction on each foot at the marker times.
+
+    Attributes
+    ----------
+    time : ndarray (n,), s, the marker frames
+    force : dict side → ndarray (n, 3), N, lab frame, the force on the foot (zero when unloaded)
+    cop : dict side → ndarray (n, 3), m, lab frame (NaN when unloaded)
+    free_moment : dict side → ndarray (n, 3), N·m, about the COP (vertical)
+    measured : dict side → ndarray (n,) bool, frames inside an unflagged plate contact of that
+        foot (only these frames' kinetics are trusted)
+    contacts : list of PlateContact, every plate's
+    cutoff_hz : float or None, the low-pass applied to the plate wrenches
+    """
+    time: np.ndarray
+    force: dict
+    cop: dict
+    free_moment: dict
+    measured: dict
+    contacts: list
+    cutoff_hz: float | None
+
+    def stance_measured(self, side: str, strike: float, off: float) -> bool:
+        """Whether one unflagged plate contact of ``side`` covers the stance strike → off
+        (within 20 ms at each end)."""
+        return any(c.side == side and not c.flagged and abs(c.strike - strike) <= 0.02
+                   and abs(c.off - off) <= 0.02 for c in self.contacts)
+
+    def metrics(self) -> list[dict]:
+        """Counts of plate contacts excluded for two feet on a plate, or a foot partly off it
+        (``plate_contacts_flagged``, all exclusions, is a metric of ``gait_events``)."""
+        return [dict(metric="plate_contacts_two_feet", unit="count",
+                     value=float(sum(c.two_feet for c in self.contacts))),
+                dict(metric="plate_contacts_partly_off", unit="count",
+                     value=float(sum(c.partly_off for c in self.contacts)))]
+
+    def info(self) -> dict:
+        return {"contacts": [c.as_dict() for c in self.contacts], "cutoff_hz": self.cutoff_hz}
+
+    def timeseries(self) -> dict:
+        cols = {"time_s": self.time}
+        for side in ("left", "right"):
+            for k, ax in enumerate("xyz"):
+                cols[f"{side}_grf_{ax}_N"] = self.force[side][:, k]
+            for k, ax in enumerate("xy"):
+                cols[f"{side}_cop_{ax}_m"] = self.cop[side][:, k]
+            cols[f"{side}_free_moment_z_Nm"] = self.free_moment[side][:, 2]
+        return {"grf": cols}
+
+
+def foot_wrenches(plates, markers, *, cutoff_hz: float | None = 6.0, threshold: float = 20.0,
+                  min_contact: float = 0.1, contacts: list | None = None) -> FootWrenches:
+    """Plate wrenches assigned to the feet, low-passed, at the marker times.
+
+    Each plate's force and its moment about the surface centre are low-passed (zero-lag
+    Butterworth, ``cutoff_hz``; None: unfiltered) at the analog rate — filtering the COP
+    itself would spread its ill-conditioned ends — then interpolated to the marker times, kept
+    only inside the plate's contacts, and summed per foot over its unflagged contacts
+    (several plates of a walkway, or the belts of a split-belt treadmill). The COP and the
+    free moment are recomputed from the sum on the plane of the plates' surfaces, and are NaN/
+    zero where the foot's vertical force is below ``threshold``.
+    """
+    from .events import plate_contacts
+    from .signal import lowpass
+    tm = markers.time
+    n = len(tm)
+    F = {s: np.zeros((n, 3)) for s in ("left", "right")}
+    M0 = {s: np.zeros((n, 3)) for s in ("left", "right")}
+    measured = {s: np.zeros(n, bool) for s in ("left", "right")}
+    z_surface = {s: [] for s in ("left", "right")}
+    all_contacts = []
+    for fp in plates:
+        if contacts is None:
+            cs = plate_contacts(fp.force[:, 2], rate=fp.rate, t0=fp.first_sample_time,
+                                threshold=threshold, min_contact=min_contact)
+            pcs = assign_feet(fp, markers, cs)
+        else:
+            pcs = [c for c in contacts if c.plate == fp.index + 1]
+        all_contacts += pcs
+        o = fp.centre
+        f = np.nan_to_num(fp.force)
+        with np.errstate(invalid="ignore"):
+            m = np.where(fp.loaded[:, None], np.cross(np.nan_to_num(fp.cop) - o, f) + np.nan_to_num(fp.moment), 0.0)
+        if cutoff_hz is not None:
+            f = lowpass(f, rate=fp.rate, cutoff=cutoff_hz)
+            m = lowpass(m, rate=fp.rate, cutoff=cutoff_hz)
+        fi = np.column_stack([np.interp(tm, fp.time, f[:, k], left=0, right=0) for k in range(3)])
+        mi = np.column_stack([np.interp(tm, fp.time, m[:, k], left=0, right=0) for k in range(3)])
+        mi = mi + np.cross(o, fi)                     # about the lab origin
+        for c in pcs:
+            if c.flagged:
+                continue
+            inside = (tm >= c.strike) & (tm <= c.off)
+            F[c.side][inside] += fi[inside]
+            M0[c.side][inside] += mi[inside]
+            measured[c.side] |= inside
+            z_surface[c.side].append(o[2])
+    cop, free = {}, {}
+    for s in ("left", "right"):
+        z0 = float(np.mean(z_surface[s])) if z_surface[s] else 0.0
+        fx, fy, fz = F[s].T
+        loaded = fz >= threshold
+        with np.errstate(invalid="ignore", divide="ignore"):
+            x = np.where(loaded, (z0 * fx - M0[s][:, 1]) / fz, np.nan)
+            y = np.where(loaded, (M0[s][:, 0] + z0 * fy) / fz, np.nan)
+        p = np.column_stack([x, y, np.where(loaded, z0, np.nan)])
+        tz = np.where(loaded, M0[s][:, 2] - (np.nan_to_num(x) * fy - np.nan_to_num(y) * fx), 0.0)
+        F[s][~loaded] = 0.0
+        cop[s] = p
+        free[s] = np.column_stack([np.zeros(n), np.zeros(n), tz])
+    return FootWrenches(tm, F, cop, free, measured, all_contacts, cutoff_hz)
+
+
+def wrenches(trial, filtered_markers, *, cutoff_hz: float | None = None, threshold_n: float = 20.0,
+             min_contact_s: float = 0.1) -> FootWrenches:
+    """Stage: plate contacts assigned to the feet (flagged when two feet share a plate or a
+    foot is partly off it) and each foot's ground reaction, low-passed with ``cutoff_hz``
+    (None: the markers' cut-off, as Kristianslund et al. 2012 advise), at the marker times."""
+    cut = filtered_markers.cutoff_hz if cutoff_hz is None else cutoff_hz
+    return foot_wrenches(trial.force_plates, filtered_markers.markers, cutoff_hz=cut,
+                         threshold=threshold_n, min_contact=min_contact_s)

@@ -13,7 +13,7 @@ are in each segment's own frame. Frames with a NaN pose are skipped.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -247,6 +247,18 @@ class JointCentres:
     model: str
     poses: object
     residual: dict
+    tracking: object = None          # the SegmentPoses the model was built on (cluster models)
+    calibration: object = None
+    options: dict = field(default_factory=dict)
+
+    def refit(self, markers):
+        """The same body model (same clusters, calibration, centres' methods and options)
+        rebuilt from other markers — e.g. filtered at the kinetics' cut-off. Returns
+        :class:`gaitlab.body.ModelPoses`."""
+        from .body import cluster_lower_body, pig_lower_body
+        if self.model == "pig_lower":
+            return pig_lower_body(markers, **self.options)
+        return cluster_lower_body(markers, self.tracking.refit(markers), self.calibration)[0]
 
     def info(self) -> dict:
         return {"model": self.model, "methods": dict(self.poses.methods)}
@@ -306,10 +318,10 @@ def joint_centres(trial, filtered_markers, segment_poses, calibration=None, *, m
     name = _pick_model(mk, model)
     legs = dict(trial.subject.leg_length) or None
     if name == "pig_lower":
-        poses = pig_lower_body(mk, leg_length=legs, knee_width=knee_width_m, ankle_width=ankle_width_m)
-        return JointCentres(name, poses, {})
+        opts = dict(leg_length=legs, knee_width=knee_width_m, ankle_width=ankle_width_m)
+        return JointCentres(name, pig_lower_body(mk, **opts), {}, options=opts)
     poses, residual = cluster_lower_body(mk, segment_poses, calibration)
-    return JointCentres(name, poses, residual)
+    return JointCentres(name, poses, residual, segment_poses, calibration)
 
 
 @dataclass(frozen=True)

@@ -41,7 +41,9 @@ from typing import Callable
 from . import __version__
 from .errors import ConfigError, GaitlabError, InputError, SessionError, StageError
 from .io.session import Session, read_session, safe_name, session_from_file
+from .dynamics import joint_loads
 from .events import gait_events
+from .forceplates import wrenches
 from .joints import joint_angles, joint_centres
 from .quality import data_quality
 from .signal import filtered_markers
@@ -54,10 +56,12 @@ __all__ = ["STAGES", "Pipeline", "load_pipeline", "run", "run_session", "Session
 STAGES: dict[str, Callable] = {
     "data_quality": data_quality,
     "filtered_markers": filtered_markers,
+    "wrenches": wrenches,
     "gait_events": gait_events,
     "segment_poses": segment_poses,
     "joint_centres": joint_centres,
     "joint_angles": joint_angles,
+    "joint_loads": joint_loads,
 }
 
 METRIC_COLUMNS = ["subject", "session", "trial", "side", "cycle", "metric", "value", "unit"]

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["gap_lengths", "lowpass", "FilterReport", "residual_cutoff", "resample", "lag"]
+__all__ = ["gap_lengths", "lowpass", "FilterReport", "residual_cutoff", "resample", "lag", "derivative"]
 
 
 def gap_lengths(missing: np.ndarray, axis: int = 0) -> np.ndarray:
@@ -48,6 +48,47 @@ def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
     """(start, stop) of each run of True in a 1-D mask."""
     d = np.diff(np.concatenate([[0], mask.astype(np.int8), [0]]))
     return list(zip(np.flatnonzero(d == 1), np.flatnonzero(d == -1)))
+
+
+def derivative(x: np.ndarray, *, rate: float, order: int | tuple = 1, axis: int = 0):
+    """Time derivatives of a smooth (already filtered) signal from an interpolating quintic
+    spline, run by run between NaN gaps.
+
+    Parameters
+    ----------
+    x : ndarray, time along ``axis`` (any trailing shape, e.g. (n, 3) or (n, 3, 3))
+    rate : float, Hz
+    order : int 1–4, or a tuple of them (one spline fit serves them all)
+    axis : int
+
+    Returns
+    -------
+    ndarray like ``x`` (a tuple of them for a tuple ``order``), units of x per s**order; NaN
+    where x is NaN and in runs shorter than 6 samples. Columns with the same gaps are fitted
+    together. A spline rather than finite differences: for 6 Hz content at 100 Hz, central
+    second differences err by (ωh)²/12 ≈ 1 % where the spline's error is negligible.
+    """
+    from scipy.interpolate import make_interp_spline
+    orders = (order,) if isinstance(order, int) else tuple(order)
+    x = np.moveaxis(np.asarray(x, float), axis, 0)
+    n = x.shape[0]
+    flat = x.reshape(n, -1)
+    outs = [np.full(flat.shape, np.nan) for _ in orders]
+    t = np.arange(n) / rate
+    finite = np.isfinite(flat)
+    groups: dict = {}
+    for j in range(flat.shape[1]):
+        groups.setdefault(finite[:, j].tobytes(), []).append(j)
+    for key, cols in groups.items():
+        ok = finite[:, cols[0]]
+        for a, b in _runs(ok):
+            if b - a < 6:
+                continue
+            spl = make_interp_spline(t[a:b], flat[a:b][:, cols], k=5)
+            for o, out in zip(orders, outs):
+                out[a:b, cols] = spl.derivative(o)(t[a:b])
+    res = tuple(np.moveaxis(o.reshape(x.shape), 0, axis) for o in outs)
+    return res[0] if isinstance(order, int) else res
 
 
 @dataclass(frozen=True)
@@ -231,6 +272,7 @@ class FilteredMarkers:
     markers: object          # gaitlab.trial.Markers
     cutoff_hz: float
     report: FilterReport
+    max_gap_s: float = 0.1
 
     def metrics(self) -> list[dict]:
         """``marker_filled_fraction``: marker samples bridged by spline for the filter;
@@ -247,4 +289,4 @@ def filtered_markers(trial, *, cutoff_hz: float = 6.0, max_gap_s: float = 0.1) -
     from dataclasses import replace
     m = trial.markers
     pos, rep = lowpass(m.positions, rate=m.rate, cutoff=cutoff_hz, max_gap=max_gap_s, return_report=True)
-    return FilteredMarkers(replace(m, positions=pos), cutoff_hz, rep)
+    return FilteredMarkers(replace(m, positions=pos), cutoff_hz, rep, max_gap_s)

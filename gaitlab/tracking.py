@@ -128,6 +128,12 @@ class SegmentPoses:
     dropped: dict = field(default_factory=dict)
     filled: Markers | None = None
     rate: float = 100.0
+    references: dict = field(default_factory=dict)   # segment → {label: (3,)}, as tracked
+    outlier: float = OUTLIER_M
+
+    def refit(self, markers: Markers) -> "SegmentPoses":
+        """The same clusters tracked in other markers (e.g. filtered at another cut-off)."""
+        return track(markers, self.references, outlier=self.outlier)
 
     def transform(self, segment: str) -> Transform:
         """``lab_from_<segment>`` over time (n, 4, 4)."""
@@ -202,7 +208,8 @@ def track(markers: Markers, clusters: dict, *, outlier: float = OUTLIER_M) -> Se
         cur[gap] = pred[gap]
         filled[:, idx] = cur
     return SegmentPoses(segs, R, O, res, dropped,
-                        Markers(markers.labels, filled, markers.rate, markers.first_frame), markers.rate)
+                        Markers(markers.labels, filled, markers.rate, markers.first_frame), markers.rate,
+                        dict(clusters), outlier)
 
 
 def segment_poses(trial, filtered_markers, calibration=None, *, model: str = "auto",

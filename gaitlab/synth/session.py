@@ -32,7 +32,7 @@ from .film import REGIONS, film_frames, film_layout
 from .markers import marker_set
 from .walker import (JOINTS, SEGMENTS, Pull, SlipSpec, Walk, WalkerParams, evaluate,
                      generate_walk, geometry, inertia, joint_rotation, pose_kinematics, dynamics,
-                     standing_height, s5, clip01)
+                     standing_height, s5, clip01, leg_joint_loads)
 
 __all__ = ["LabConfig", "write_session", "wrench_channels"]
 
@@ -184,6 +184,9 @@ def _walk_truth_arrays(w: Walk) -> dict:
            "H": w.dyn.H, "dH": w.dyn.dH, "H_seg": np.stack([w.dyn.H_seg[s] for s in SEGMENTS], 1),
            "grf": w.dyn.F, "ext_force": w.ext_force, "weight_shift_left": w.weight_shift,
            "cop_correction": w.cop_correction}
+    for key, (F, M) in leg_joint_loads(w).items():      # on the distal subtree, about the joint
+        out[f"joint_force_{key}"] = F
+        out[f"joint_moment_{key}"] = M
     for side in ("left", "right"):
         out[f"foot_force_{side}"] = w.foot_force[side]
         out[f"foot_cop_{side}"] = w.foot_cop[side]

@@ -731,3 +731,49 @@ def joint_rotation(flex: J.Jet, abd: J.Jet, rot_: J.Jet, *, side: str = "left",
     sgn = 1.0 if side == "left" else -1.0
     f = -flex if hanging else flex
     return cardan("yxz", f, sgn * abd, sgn * rot_)
+
+
+#: the distal subtree of each leg joint the truth loads are computed for
+LEG_SUBTREES = {"ankle": ("foot", "toes"), "knee": ("shank", "foot", "toes"),
+                "hip": ("thigh", "shank", "foot", "toes")}
+
+
+def leg_joint_loads(w: "Walk") -> dict:
+    """Exact joint reactions of the legs, by the momentum balance of each joint's distal subtree
+    (not the segment-by-segment recursion the pipeline uses, so it is an independent truth).
+
+    For joint J with distal subtree S (e.g. the knee: shank, foot, toes) and the ground reaction
+    (F at the COP p, free moment T) on the foot:
+
+        F_J = Σ_S m_i (a_i − g) − F
+        M_J = Σ_S [I_i α_i + ω_i × I_i ω_i + (c_i − J) × m_i (a_i − g)] − (p − J) × F − T
+
+    the force and moment (about J, lab frame) that the proximal segment applies to the subtree.
+
+    Returns
+    -------
+    dict "{joint}_{l|r}" → (F (n, 3) N, M (n, 3) N·m)
+    """
+    g = np.array([0.0, 0.0, -G])
+    out = {}
+    for side, sg in (("left", "_l"), ("right", "_r")):
+        F_grf = np.nan_to_num(w.foot_force[side])
+        cop = w.foot_cop[side]
+        T = np.zeros_like(F_grf)
+        T[:, 2] = np.nan_to_num(w.foot_free_moment[side])
+        for joint, segs in LEG_SUBTREES.items():
+            J = w.kin.origin[segs[0] + sg].v
+            F = -F_grf.copy()
+            M = -T - np.cross(np.where(np.isnan(cop), J, cop) - J, F_grf)
+            for s in segs:
+                sp = w.inertia[s + sg]
+                R = w.kin.R[s + sg].v
+                I = R @ sp.inertia @ np.swapaxes(R, 1, 2)
+                om, al = w.dyn.omega[s + sg], w.dyn.alpha[s + sg]
+                c = w.dyn.seg_com[s + sg]
+                ma = sp.mass * (c.dd - g)
+                F = F + ma
+                M = M + (np.einsum("nij,nj->ni", I, al) + np.cross(om, np.einsum("nij,nj->ni", I, om))
+                         + np.cross(c.v - J, ma))
+            out[joint + sg] = (F, M)
+    return out

@@ -1,0 +1,213 @@
+"""Kinetics: plates to feet, tree Newton–Euler against the synthetic lab's subtree truth, the
+top-down/bottom-up identity, the joint_loads stage against the truth with default noise, and
+against Plug-in Gait on gait-raw.c3d."""
+from __future__ import annotations
+
+import json
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+import gaitlab
+from gaitlab.dynamics import SegmentState, jcs_moment, joint_loads, leg_loads
+from gaitlab.events import gait_events
+from gaitlab.forceplates import assign_feet, wrenches
+from gaitlab.joints import joint_centres
+from gaitlab.signal import filtered_markers
+from gaitlab.synth import LabConfig, write_session
+from gaitlab.synth.walker import SEGMENTS
+from gaitlab.tracking import segment_poses
+
+LEG = (("hip", "pelvis", "thigh"), ("knee", "thigh", "shank"), ("ankle", "shank", "foot"))
+
+
+@pytest.fixture(scope="module")
+def session(tmp_path_factory):
+    """One synthetic walk with the lab's default marker and plate noise."""
+    return write_session(tmp_path_factory.mktemp("kin"), seed=3, lab=LabConfig(n_walks=1), special_trials=False)
+
+
+@pytest.fixture(scope="module")
+def truth(session):
+    return np.load(session / "truth" / "walk01.npz"), json.loads((session / "truth" / "truth.json").read_text())
+
+
+def _states(z, meta):
+    out = {}
+    for i, seg in enumerate(SEGMENTS):
+        sp = meta["segment_parameters"][seg]
+        out[seg] = SegmentState(sp["mass"], np.array(sp["inertia"]), z["R"][:, i], z["seg_com"][:, i],
+                                z["seg_com_acc"][:, i], z["omega"][:, i], z["alpha"][:, i], z["origin"][:, i])
+    return out
+
+
+def _truth_clinical(z, meta, joint, prox, dist, side):
+    sg = "_l" if side == "left" else "_r"
+    p = prox if prox == "pelvis" else prox + sg
+    return jcs_moment(z[f"joint_moment_{joint}{sg}"], z["R"][:, SEGMENTS.index(p)],
+                      z["R"][:, SEGMENTS.index(dist + sg)], joint=joint, side=side) / meta["subject"]["mass_kg"]
+
+
+def test_tree_newton_euler_equals_subtree_truth(truth):
+    """Exact states and ground reactions: the leaves-to-root recursion gives the walker's joint
+    reactions — computed independently, by each joint's distal-subtree momentum balance — within
+    1e-6 N·m/kg (issue); and the pelvis, loaded by both legs bottom-up and by the trunk, head and
+    arms top-down, balances: the top-down and bottom-up hip moments agree within 1e-6 N·m/kg."""
+    z, meta = truth
+    mass = meta["subject"]["mass_kg"]
+    ground = {}
+    for side in ("left", "right"):
+        free = np.zeros_like(z[f"foot_force_{side}"])
+        free[:, 2] = z[f"foot_free_moment_{side}"]
+        ground[side] = (z[f"foot_force_{side}"], free, z[f"foot_cop_{side}"])
+    loads = leg_loads(_states(z, meta), ground)
+    worst_m, worst_f, peak = 0.0, 0.0, 0.0
+    for sg in ("_l", "_r"):
+        for joint, _, dist in LEG:
+            F, M = loads.proximal[dist + sg]
+            worst_m = max(worst_m, np.abs(M - z[f"joint_moment_{joint}{sg}"]).max() / mass)
+            worst_f = max(worst_f, np.abs(F - z[f"joint_force_{joint}{sg}"]).max() / mass)
+            peak = max(peak, np.abs(M).max() / mass)
+    F_r, M_r = loads.root_residual
+    print(f"tree vs subtree truth: moment {worst_m:.1e} N·m/kg, force {worst_f:.1e} N/kg; "
+          f"pelvis residual {np.abs(M_r).max() / mass:.1e} N·m/kg; peak |M| {peak:.2f} N·m/kg")
+    assert worst_m < 1e-6 and worst_f < 1e-6
+    assert np.abs(M_r).max() / mass < 1e-6 and np.abs(F_r).max() / mass < 1e-6
+    assert peak > 0.5                  # the loads are of walking size: the test is not vacuous
+
+
+def _stages(path, *, cutoff_hz, mass=None, sex="female"):
+    t = gaitlab.read_trial(path)
+    t = replace(t, subject=replace(t.subject, mass=mass, sex=sex))
+    fm = filtered_markers(t)
+    w = wrenches(t, fm)
+    g = gait_events(t, fm, w)
+    jc = joint_centres(t, fm, segment_poses(t, fm))
+    return joint_loads(t, fm, jc, w, g, cutoff_hz=cutoff_hz), w
+
+
+def _peaks(jl, z, meta):
+    """(joint, side, cycle) → (estimated, true) peak sagittal moment over stance, N·m/kg."""
+    out = {}
+    tt = z["time"]
+    for side, c, t0, off, _ in jl.cycles_measured:
+        sel = (tt >= t0) & (tt <= off)
+        for joint, prox, dist in LEG:
+            true = _truth_clinical(z, meta, joint, prox, dist, side)[sel, 0]
+            est = np.interp(tt[sel], jl.time, jl.moments[(joint, side)][:, 0])
+            out[(joint, side, c)] = (est, true)
+    return out
+
+
+def test_peak_moments_with_default_noise(session, truth):
+    """Default marker and plate noise, kinetics cut-off 20 Hz for markers and plates alike:
+    every peak sagittal moment over stance within 5 % of the truth (issue). At the 6 Hz default
+    the stance curves still follow the truth (r > 0.95; measured ≥ 0.979) but the walker's peaks — its knee moment rises
+    and falls within 60 ms — come out 11–13 % low (note); the power at the ankle (A2) follows."""
+    z, meta = truth
+    mass = meta["subject"]["mass_kg"]
+    jl, _ = _stages(session / "walk01.c3d", cutoff_hz=20.0, mass=mass, sex=meta["subject"]["sex"])
+    assert len(jl.cycles_measured) == 3            # the three plate contacts
+    errs = {}
+    for k, (est, true) in _peaks(jl, z, meta).items():
+        errs[k] = est.max() / true.max() - 1
+        assert abs(errs[k]) < 0.05, (k, est.max(), true.max())
+    print("peak errors at 20 Hz (%):", {f"{j} {s[0]}{c}": round(100 * e, 1) for (j, s, c), e in errs.items()})
+    jl6, _ = _stages(session / "walk01.c3d", cutoff_hz=None, mass=mass, sex=meta["subject"]["sex"])
+    rs = {k: np.corrcoef(est, true)[0, 1] for k, (est, true) in _peaks(jl6, z, meta).items()}
+    print("r at 6 Hz:", {f"{j} {s[0]}{c}": round(r, 3) for (j, s, c), r in rs.items()})
+    assert min(rs.values()) > 0.95, rs
+    # metrics: peaks and strength fractions per measured cycle, the hip residual per side
+    rows = {(r.get("side", ""), r.get("cycle", ""), r["metric"]): r["value"] for r in jl.metrics()}
+    assert rows[("", "", "body_mass")] == pytest.approx(mass) and rows[("", "", "body_mass_estimated")] == 0
+    s, c = jl.cycles_measured[0][:2]
+    assert rows[(s, c, "strength_fraction_ankle_plantarflexor")] == pytest.approx(
+        rows[(s, c, "peak_ankle_plantarflexor_moment")] / 2.3)
+    assert rows[(s, c, "peak_ankle_power")] > 1.0                  # A2, W/kg
+    assert 0 < rows[("left", "", "hip_moment_residual_rms")] < 0.6  # model approximations, noise
+
+
+def test_body_mass_estimated_on_treadmill(tmp_path):
+    """Without a subject mass, joint_loads estimates it from the plates over whole strides
+    (the split-belt treadmill carries every step) within 0.5 % and says so."""
+    d = write_session(tmp_path, seed=4, treadmill=True, lab=LabConfig(n_walks=1), special_trials=False)
+    meta = json.loads((d / "truth" / "truth.json").read_text())
+    jl, w = _stages(d / "walk01.c3d", cutoff_hz=None)
+    assert jl.mass_estimated and abs(jl.body_mass / meta["subject"]["mass_kg"] - 1) < 0.005
+    rows = {r["metric"]: r["value"] for r in jl.metrics() if "side" not in r}
+    assert rows["body_mass_estimated"] == 1.0
+    whole = [c for c in w.contacts if np.isfinite(c.strike) and np.isfinite(c.off)]
+    assert len(whole) >= 4 and not any(c.flagged for c in whole)    # those cut by the record's ends are
+    assert len(jl.cycles_measured) >= 4          # treadmill: every stance on a belt
+
+
+def test_two_feet_and_partly_off_are_flagged(tmp_path):
+    """The static trial (both feet on one plate) is flagged two_feet; a walking plate moved
+    15 cm forward (the heel lands behind it) is flagged partly_off; flagged contacts give no
+    kinetics."""
+    d = write_session(tmp_path, seed=5, lab=LabConfig(n_walks=1), special_trials=False)
+    st = gaitlab.read_trial(d / "static.c3d")
+    fm = filtered_markers(st)
+    from gaitlab.events import plate_contacts
+    [fp] = [p for p in st.force_plates if p.loaded.any()]
+    [c] = assign_feet(fp, fm.markers, plate_contacts(fp.force[:, 2], rate=fp.rate, t0=fp.first_sample_time))
+    assert c.two_feet and c.flagged
+    t = gaitlab.read_trial(d / "walk01.c3d")
+    fm = filtered_markers(t)
+    good = wrenches(t, fm)
+    assert not any(c.flagged for c in good.contacts)
+    moved = replace(t.force_plates[0], corners=t.force_plates[0].corners + np.array([0.15, 0.0, 0.0]))
+    t2 = replace(t, force_plates=(moved,) + tuple(t.force_plates[1:]))
+    w = wrenches(t2, fm)
+    c0 = [c for c in w.contacts if c.plate == 1][0]
+    assert c0.partly_off and c0.flagged
+    assert not w.measured[c0.side][(w.time > c0.strike) & (w.time < c0.off)].any()
+
+
+def test_wrenches_match_truth_unfiltered(session, truth):
+    """The per-foot ground reaction, unfiltered, equals the walker's foot loads within the plate
+    noise (default 2 N RMS per channel: 3 N on a force component, 5 mm on the COP where the
+    foot carries more than 200 N)."""
+    from gaitlab.forceplates import foot_wrenches
+    z, _ = truth
+    t = gaitlab.read_trial(session / "walk01.c3d")
+    w = foot_wrenches(t.force_plates, filtered_markers(t).markers, cutoff_hz=None)
+    for side in ("left", "right"):
+        on = w.measured[side]
+        F_true = np.nan_to_num(z[f"foot_force_{side}"])
+        assert np.sqrt(np.mean((w.force[side][on] - F_true[on]) ** 2)) < 3.0
+        heavy = on & (F_true[:, 2] > 200)
+        assert np.abs(w.cop[side][heavy, :2] - z[f"foot_cop_{side}"][heavy, :2]).max() < 0.005
+
+
+@pytest.mark.shared_data
+def test_plugin_gait_moments_and_powers(data):
+    """gait-raw.c3d (no mass: estimated from its two plates over the left stride) against the
+    Plug-in Gait moments (per kg ×1000 under "Nmm") and powers (W/kg, z) in gait-pig.c3d over each
+    plate-measured cycle: sagittal moments and powers correlate at r ≥ 0.9 at the ankle and ≥ 0.8
+    at knee and hip, per side (issue). Figures in the note."""
+    raw = gaitlab.read_trial(data / "c3d" / "plugin_gait" / "gait-raw.c3d")
+    pig = gaitlab.read_trial(data / "c3d" / "plugin_gait" / "gait-pig.c3d")
+    fm = filtered_markers(raw)
+    w = wrenches(raw, fm)
+    g = gait_events(raw, fm, w)
+    jl = joint_loads(raw, fm, joint_centres(raw, fm, segment_poses(raw, fm)), w, g, cutoff_hz=None)
+    assert jl.mass_estimated and 50 < jl.body_mass < 70
+    assert {s for s, *_ in jl.cycles_measured} == {"left", "right"}
+    tp = pig.markers.time
+    for side, c, t0, off, t1 in jl.cycles_measured:
+        sel = (jl.time >= t0) & (jl.time <= t1)
+        S = side[0].upper()
+        for joint in ("ankle", "knee", "hip"):
+            need = 0.9 if joint == "ankle" else 0.8
+            J = joint.capitalize()
+            ref = np.interp(jl.time, tp, pig.extras[f"{S}{J}Moment"].values[:, 0] / 1000.0)
+            ok = sel & np.isfinite(ref)
+            r = np.corrcoef(jl.moments[(joint, side)][ok, 0], ref[ok])[0, 1]
+            refp = np.interp(jl.time, tp, pig.extras[f"{S}{J}Power"].values[:, 2])
+            okp = sel & np.isfinite(refp)
+            rp = np.corrcoef(jl.powers[(joint, side)][okp], refp[okp])[0, 1]
+            print(f"{side} {joint}: moment r={r:.3f}, power r={rp:.3f} ({okp.sum()} frames)")
+            assert ok.sum() > 20 and okp.sum() > 15
+            assert r >= need and rp >= need, (side, joint, r, rp)
