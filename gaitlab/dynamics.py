@@ -326,6 +326,8 @@ class JointLoads:
         return rows
 
     def metrics(self) -> list[dict]:
+        if not np.isfinite(self.body_mass):
+            return []
         rows = [dict(metric="body_mass", value=self.body_mass, unit="kg"),
                 dict(metric="body_mass_estimated", value=float(self.mass_estimated), unit="1")]
         for side, c, t0, off, _t1 in self.cycles_measured:
@@ -355,6 +357,8 @@ class JointLoads:
         return rows
 
     def timeseries(self) -> dict:
+        if not self.moments:
+            return {}
         cols = {"time_s": self.time}
         for (j, side), m in self.moments.items():
             for k, plane in enumerate(PLANES):
@@ -422,6 +426,9 @@ def joint_loads(trial, filtered_markers, joint_centres, wrenches, gait_events, *
         mass = estimate_body_mass(trial.force_plates, strikes=events.of("foot_strike", sides[0])) if sides else None
         estimated = True
         if mass is None:
+            if not any(not c.flagged for c in wrenches.contacts):    # nothing to compute kinetics of
+                return JointLoads(mk.time, {}, {}, {}, {}, None, float("nan"), True, [],
+                                  {"": "no body mass and no usable plate contact: no kinetics"})
             raise ValueError("no body mass: the session gives none (subject.mass_kg or --mass) and the "
                              "plates do not carry whole strides to estimate it from")
     params, notes = inertial_model(P, mk, body_mass=mass, sex=trial.subject.sex or "female")
