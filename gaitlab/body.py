@@ -533,12 +533,13 @@ def inertial_model(poses: ModelPoses, markers, *, body_mass: float, sex: str = "
     notes : dict segment → how its COM was placed (the approximations, stated)
 
     Thighs, shanks, upper arms and forearms (with the hand): de Leva's mass, COM and radii
-    scaled by the joint-centre-to-joint-centre length. The foot (one rigid segment with its
+    scaled by the joint-centre-to-joint-centre length (the forearm with its hand: elbow to the
+    FIN marker where there is one). The foot (one rigid segment with its
     toes, full de Leva foot mass): COM at de Leva's fraction of the heel→toe marker line,
     radii of that length. Pelvis (de Leva's lower trunk): COM at the centroid of the hip
     centres and the ASIS and PSIS (or SACR) midpoints, radii of 0.7 × the ASIS distance — an
-    approximation; the trunk (upper + middle trunk): COM midway between the T10/STRN and
-    C7/CLAV midpoints, radii of that length; the head: COM at its four markers' centroid, radii
+    approximation; the trunk (upper + middle trunk): the upper trunk from the C7/CLAV to the
+    T10/STRN midpoint, the middle trunk as long again below it, COMs at de Leva's fractions; the head: COM at its four markers' centroid, radii
     of 1.3 × that centroid's distance from C7/CLAV. The pelvis, trunk and head approximations
     enter only the top-down estimate at the hips, whose residual reports them.
     """
@@ -550,7 +551,17 @@ def inertial_model(poses: ModelPoses, markers, *, body_mass: float, sex: str = "
         base = seg[:-2] if seg.endswith(("_l", "_r")) else seg
         sg = seg[-2:]
         S = {"_l": "L", "_r": "R"}.get(sg, "")
-        if base in distal_joint and distal_joint[base] + sg in J:
+        if base == "forearm" and f"{S}FIN" in markers:
+            # forearm and hand as one segment, from the elbow to the hand's end (the FIN marker)
+            fin = markers[f"{S}FIN"]
+            L = _median_distance(O[seg], fin)
+            if np.isfinite(L) and L > 0:
+                sp = segment_parameters(seg, body_mass=body_mass, length=L, sex=sx, direction=-1)
+                frac = -sp.com[2] / L
+                params[seg] = SegmentParameters(sp.mass, _local(R[seg], O[seg], O[seg] + frac * (fin - O[seg])),
+                                                sp.inertia, L)
+                notes[seg] = "de Leva forearm + hand, elbow to the FIN marker"
+        elif base in distal_joint and distal_joint[base] + sg in J:
             L = _median_distance(O[seg], J[distal_joint[base] + sg])
             if np.isfinite(L) and L > 0:
                 params[seg] = segment_parameters(seg, body_mass=body_mass, length=L, sex=sx, direction=-1)
@@ -586,10 +597,19 @@ def inertial_model(poses: ModelPoses, markers, *, body_mass: float, sex: str = "
             params[seg] = SegmentParameters(sp.mass, _local(R[seg], O[seg], c), sp.inertia, L)
             notes[seg] = "de Leva lower trunk; COM at the centroid of hips, ASIS and PSIS midpoints (approximate)"
         elif base == "trunk" and all(m in markers for m in ("C7", "CLAV", "T10", "STRN")):
-            L = _median_distance(0.5 * (markers["C7"] + markers["CLAV"]), 0.5 * (markers["T10"] + markers["STRN"]))
-            sp = segment_parameters("trunk", body_mass=body_mass, length=L, sex=sx, direction=1)
-            params[seg] = SegmentParameters(sp.mass, np.array([0.0, 0.0, 0.5 * L]), sp.inertia, L)
-            notes[seg] = "de Leva upper + middle trunk; COM midway T10/STRN to C7/CLAV (approximate)"
+            # de Leva's upper trunk runs from the suprasternale (CLAV level) to the xiphoid
+            # (STRN level), his middle trunk from there to the omphalion; without a navel
+            # marker the middle trunk is taken as long as the upper one, continuing the axis
+            top = 0.5 * (markers["C7"] + markers["CLAV"])
+            mid = 0.5 * (markers["T10"] + markers["STRN"])
+            L_u = _median_distance(top, mid)
+            t = DE_LEVA[sx]
+            (m_u, c_u), (m_m, c_m) = t["upper_trunk"][:2], t["middle_trunk"][:2]
+            c = (m_u * (top + c_u / 100 * (mid - top)) + m_m * (mid + c_m / 100 * (mid - top))) / (m_u + m_m)
+            sp = segment_parameters("trunk", body_mass=body_mass, length=2 * L_u, sex=sx, direction=1)
+            params[seg] = SegmentParameters(sp.mass, _local(R[seg], O[seg], c), sp.inertia, 2 * L_u)
+            notes[seg] = ("de Leva upper + middle trunk: upper from C7/CLAV to T10/STRN, middle as long "
+                          "again below (approximate)")
         elif base == "head" and all(m in markers for m in ("LFHD", "RFHD", "LBHD", "RBHD")):
             c = 0.25 * (markers["LFHD"] + markers["RFHD"] + markers["LBHD"] + markers["RBHD"])
             L = 1.3 * _median_distance(c, O[seg])

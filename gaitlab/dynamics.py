@@ -15,7 +15,7 @@ distal segment's proximal joint receives, expressed in the joint frame by the ki
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -38,6 +38,7 @@ class SegmentState:
     com : ndarray (n, 3), m;  com_acc : ndarray (n, 3), m/s²
     omega, alpha : ndarray (n, 3), rad/s, rad/s², lab frame
     proximal : ndarray (n, 3), m, the proximal joint centre
+    com_vel : ndarray (n, 3), m/s, optional
     """
     mass: float
     inertia_local: np.ndarray
@@ -47,6 +48,7 @@ class SegmentState:
     omega: np.ndarray
     alpha: np.ndarray
     proximal: np.ndarray
+    com_vel: np.ndarray | None = None      # (n, 3) m/s, where known (balance needs it)
 
 
 def newton_euler_step(seg: SegmentState, force_distal: np.ndarray, moment_distal: np.ndarray,
@@ -241,6 +243,7 @@ def segment_states(poses, params: dict, *, rate: float) -> dict:
     d1, d2 = derivative(both, rate=rate, order=(1, 2))          # one spline fit for everything
     Rd, Rdd = d1[:, :S * 9].reshape(n, S, 3, 3), d2[:, :S * 9].reshape(n, S, 3, 3)
     acc = d2[:, S * 9:].reshape(n, S, 3)
+    vel = d1[:, S * 9:].reshape(n, S, 3)
     Rt = np.swapaxes(R, -1, -2)
     W = Rd @ Rt
     A = Rdd @ Rt - W @ W
@@ -248,7 +251,7 @@ def segment_states(poses, params: dict, *, rate: float) -> dict:
     for k, seg in enumerate(segs):
         sp = params[seg]
         out[seg] = SegmentState(sp.mass, sp.inertia, R[:, k], com[:, k], acc[:, k],
-                                _vee(W[:, k]), _vee(A[:, k]), O[:, k])
+                                _vee(W[:, k]), _vee(A[:, k]), O[:, k], vel[:, k])
     return out
 
 
@@ -303,6 +306,8 @@ class JointLoads:
     mass_estimated: bool
     cycles_measured: list
     notes: dict
+    states: dict = field(default_factory=dict)     # segment → SegmentState (for balance)
+    ground: dict = field(default_factory=dict)     # side → (F, free moment, COP) used
 
     def _curve(self, y: np.ndarray, t0: float, t1: float) -> np.ndarray:
         tt = t0 + (t1 - t0) * np.linspace(0, 1, 101)
@@ -461,4 +466,5 @@ def joint_loads(trial, filtered_markers, joint_centres, wrenches, gait_events, *
             off = fo[(fo > t0) & (fo < t1)]
             if off.size and time[0] <= t0 and t1 <= time[-1] and wrenches.stance_measured(side, t0, off[0]):
                 measured.append((side, c, float(t0), float(off[0]), float(t1)))
-    return JointLoads(time, moments, powers, forces, valid, residual, float(mass), estimated, measured, notes)
+    return JointLoads(time, moments, powers, forces, valid, residual, float(mass), estimated, measured, notes,
+                      states, ground)

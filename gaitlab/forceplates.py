@@ -228,12 +228,27 @@ class PlateContact:
                     partly_off=self.partly_off, flagged=self.flagged)
 
 
+#: foot landmarks by role, as Plug-in Gait names them and as the ISB/IOR-style sets (Qualisys,
+#: Leardini et al. 2007) do: heel (calcaneus), toe (a metatarsal head), ankle (lateral
+#: malleolus), lateral (fifth metatarsal head)
+FOOT_LANDMARKS = {"heel": ("HEE", "_FCC"), "toe": ("TOE", "_FM2", "_FM1"), "ankle": ("ANK", "_FAL"),
+                  "lateral": ("MT5", "_FM5", "ANK", "_FAL")}
+
+
+def foot_marker(markers, S: str, role: str) -> str | None:
+    """The label of a foot landmark (``role`` in :data:`FOOT_LANDMARKS`) on side ``S`` ("L"/"R")
+    that the markers have and see in most frames, or None."""
+    for suffix in FOOT_LANDMARKS[role]:
+        name = S + suffix
+        if name in markers and np.isfinite(markers[name]).all(axis=1).mean() > 0.5:
+            return name
+    return None
+
+
 def _foot_markers(markers, S: str) -> tuple[str | None, str | None, list[str]]:
-    names = [f"{S}{m}" for m in ("HEE", "TOE", "ANK") if f"{S}{m}" in markers]
-    heel = next((n for n in (f"{S}HEE", f"{S}ANK") if n in markers
-                 and np.isfinite(markers[n]).all(axis=1).mean() > 0.5), None)
-    toe = f"{S}TOE" if f"{S}TOE" in markers else None
-    return heel, toe, names
+    names = [n for n in (foot_marker(markers, S, r) for r in ("heel", "toe", "ankle")) if n]
+    heel = foot_marker(markers, S, "heel") or foot_marker(markers, S, "ankle")
+    return heel, foot_marker(markers, S, "toe"), names
 
 
 def assign_feet(plate, markers, contacts) -> list[PlateContact]:

@@ -41,6 +41,7 @@ from typing import Callable
 from . import __version__
 from .errors import ConfigError, GaitlabError, InputError, SessionError, StageError
 from .io.session import Session, read_session, safe_name, session_from_file
+from .balance import balance_metrics
 from .dynamics import joint_loads
 from .events import gait_events
 from .forceplates import wrenches
@@ -62,6 +63,7 @@ STAGES: dict[str, Callable] = {
     "joint_centres": joint_centres,
     "joint_angles": joint_angles,
     "joint_loads": joint_loads,
+    "balance_metrics": balance_metrics,
 }
 
 METRIC_COLUMNS = ["subject", "session", "trial", "side", "cycle", "metric", "value", "unit"]

@@ -63,7 +63,8 @@ def test_pipeline_strict_keys():
     with pytest.raises(ConfigError, match="did you mean 'plate_threshold'"):
         load_pipeline(text='stages = ["data_quality"]\n[read]\nplate_treshold = 10.0\n')
     assert load_pipeline().stages == ("data_quality", "filtered_markers", "wrenches", "gait_events",
-                                      "segment_poses", "joint_centres", "joint_angles", "joint_loads")
+                                      "segment_poses", "joint_centres", "joint_angles", "joint_loads",
+                                      "balance_metrics")
 
 
 def _rows(path):

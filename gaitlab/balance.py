@@ -1,0 +1,567 @@
+"""Dynamic balance (METHODS.md §6–9, §12): whole-body angular momentum, required coefficient of
+friction, foot-placement limits, margin of stability, perturbation recovery, slips, foot
+rolling radius and joint quasi-stiffness.
+
+Plain functions (numpy in, numpy out, time first, SI, lab frame: +x walking, +y left, +z up)
+and the ``balance_metrics`` stage that applies them to a trial. Sagittal-plane angular momentum
+is about +y (forward pitch positive), frontal about +x, transverse about +z.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .dynamics import GRAVITY
+
+__all__ = ["angular_momentum", "AngularMomentum", "normalise_momentum", "momentum_balance",
+           "rcof", "rcof_peaks", "extrapolated_com", "placement_limit_sagittal",
+           "placement_limit_frontal", "recovery_cycles", "slip_measures", "rolling_radius",
+           "quasi_stiffness", "cycle_regions", "Balance", "balance_metrics"]
+
+G = -GRAVITY[2]
+_trapz = getattr(np, "trapezoid", None) or np.trapz      # numpy < 2 names it trapz
+PLANES = ("sagittal", "frontal", "transverse")
+#: lab axis of each plane's angular momentum
+PLANE_AXIS = {"sagittal": 1, "frontal": 0, "transverse": 2}
+
+
+# ------------------------------------------------------------------ angular momentum
+
+@dataclass(frozen=True)
+class AngularMomentum:
+    """Whole-body angular momentum about the COM.
+
+    Attributes
+    ----------
+    H : ndarray (n, 3), kg·m²/s, lab frame
+    contributions : dict segment → ndarray (n, 3), kg·m²/s (they sum to H)
+    com, com_vel, com_acc : ndarray (n, 3): m, m/s, m/s² (the body's COM)
+    mass : float, kg (sum of the segments')
+    """
+    H: np.ndarray
+    contributions: dict
+    com: np.ndarray
+    com_vel: np.ndarray
+    com_acc: np.ndarray
+    mass: float
+
+
+def angular_momentum(states: dict) -> AngularMomentum:
+    """H = Σ_i [(r_i − r_G) × m_i (v_i − v_G) + R_i I_i R_iᵀ ω_i] (METHODS §6, seed 003 eq. 4-1).
+
+    ``states``: segment → :class:`gaitlab.dynamics.SegmentState` with ``com_vel``; all the
+    body's segments (their masses should sum to the body mass)."""
+    segs = list(states)
+    M = sum(states[s].mass for s in segs)
+    c = sum(states[s].mass * states[s].com for s in segs) / M
+    v = sum(states[s].mass * states[s].com_vel for s in segs) / M
+    a = sum(states[s].mass * states[s].com_acc for s in segs) / M
+    contrib = {}
+    for s in segs:
+        st = states[s]
+        I = st.rotation @ st.inertia_local @ np.swapaxes(st.rotation, 1, 2)
+        contrib[s] = (st.mass * np.cross(st.com - c, st.com_vel - v)
+                      + np.einsum("nij,nj->ni", I, st.omega))
+    return AngularMomentum(sum(contrib.values()), contrib, c, v, a, float(M))
+
+
+def normalise_momentum(H: np.ndarray, *, mass: float, height: float | None = None,
+                       speed: float | None = None, com_height: float | None = None,
+                       method: str = "height") -> tuple[np.ndarray, str]:
+    """Dimensionless H: ``"height"`` divides by M·h·√(g·h) (h = standing height), ``"speed"``
+    by M·V·h_COM (Herr & Popovic 2008: walking speed, mean COM height). Returns (H, divisor
+    description)."""
+    if method == "height":
+        if height is None:
+            raise ValueError("normalising H by M·h·√(g·h) needs the subject's height (session "
+                             "subject.height_m or --height), or use normalisation = \"speed\"")
+        return H / (mass * height * np.sqrt(G * height)), "M·h·sqrt(g·h)"
+    if method == "speed":
+        return H / (mass * speed * com_height), "M·V·h_COM"
+    raise ValueError(f"unknown normalisation {method!r}: 'height' or 'speed'")
+
+
+def momentum_balance(H: np.ndarray, com: np.ndarray, ground: dict, *, rate: float) -> tuple[np.ndarray, np.ndarray]:
+    """dH/dt of the segments (spline derivative) and Σ_k (COP_k − r_G) × F_k + T_k from the
+    ground reactions ``ground`` (side → (F, free moment, COP), each (n, 3)), both (n, 3) N·m.
+    Their difference is the momentum-balance mismatch (zero for exact data)."""
+    from .signal import derivative
+    dH = derivative(H, rate=rate, order=1)
+    tau = np.zeros_like(H)
+    for F, T, p in ground.values():
+        tau += np.cross(np.where(np.isnan(p), com, p) - com, np.nan_to_num(F)) + np.nan_to_num(T)
+    return dH, tau
+
+
+# ------------------------------------------------------------------ friction
+
+def rcof(force: np.ndarray, *, threshold: float) -> np.ndarray:
+    """Required coefficient of friction (n,): √(Fx² + Fy²)/Fz where Fz ≥ ``threshold`` (N), else
+    NaN. ``force`` (n, 3), N, on the foot."""
+    f = np.asarray(force, float)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(f[:, 2] >= threshold, np.hypot(f[:, 0], f[:, 1]) / f[:, 2], np.nan)
+
+
+def rcof_peaks(r: np.ndarray, time: np.ndarray, strike: float, off: float) -> tuple[float, float]:
+    """(loading peak, push-off peak) of one stance's RCOF.
+
+    Loading: the first 25 % of stance. The RCOF is large for a sample or two after Fz crosses
+    the threshold (a small Fz in the denominator); as in the rising-COF method of Chang et al.
+    (2012) the peak counted is the maximum after the curve's first local minimum, i.e. on its
+    rise. Push-off: the last 40 % of stance, mirrored (the maximum before the last local
+    minimum). NaN where a window has no such rise."""
+    def peak(x):
+        x = x[np.isfinite(x)]
+        if x.size < 3:
+            return np.nan
+        d = np.diff(x)
+        rise = np.flatnonzero((d[:-1] <= 0) & (d[1:] > 0))
+        start = rise[0] + 1 if rise.size else (0 if d[0] > 0 else None)
+        return float(x[start:].max()) if start is not None and start < x.size else np.nan
+
+    T = off - strike
+    load = (time >= strike) & (time <= strike + 0.25 * T)
+    push = (time >= off - 0.4 * T) & (time <= off)
+    return peak(r[load]), peak(r[push][::-1])
+
+
+# ------------------------------------------------------------------ stability
+
+def extrapolated_com(com: np.ndarray, com_vel: np.ndarray, *, leg_length: float) -> np.ndarray:
+    """Hof et al. (2005) extrapolated COM ξ = x + v/ω0, ω0 = √(g/l), l = 1.2 × leg length;
+    (n, 3) m (z left as the COM's)."""
+    w0 = np.sqrt(G / (1.2 * leg_length))
+    xi = com + com_vel / w0
+    xi[:, 2] = com[:, 2]
+    return xi
+
+
+def _window(t0: float, t1: float, n: int = 400) -> np.ndarray:
+    return np.linspace(t0, t1, n)
+
+
+def _at(time, x, tt):
+    x = np.asarray(x, float)
+    if x.ndim == 1:
+        return np.interp(tt, time, x)
+    return np.column_stack([np.interp(tt, time, x[:, k]) for k in range(x.shape[1])])
+
+
+def _loads(time, tt, mass, com_acc, force):
+    """m (a + g ẑ) over ``tt`` (k, 3): the total ground reaction where it was measured, else from
+    the COM acceleration."""
+    if force is not None:
+        return _at(time, np.nan_to_num(force), tt)
+    return mass * (_at(time, com_acc, tt) - GRAVITY)
+
+
+def placement_limit_sagittal(time, *, com, H, cop_trailing_hs, weight_shift, strike: float, toe_off: float,
+                             mass: float | None = None, com_acc=None, force=None) -> float:
+    """The forward limit F2x (m, lab x) on the leading foot's COP for one double support (seed
+    003 eqs. 4-5 to 4-10; METHODS §8): the placement that brings H_y to zero at toe off,
+
+        F2x = [H_y(HS) + ∫ m R_z a_x − ∫ m (a_z + g)(F1x − c_x) + F1x ∫ m (a_z + g) G]
+              / ∫ m (a_z + g) G,     R_z = −c_z,
+
+    integrals from heel strike to the contralateral toe off. ``weight_shift`` (n,): G(t), the
+    leading foot's share of the vertical load; ``cop_trailing_hs``: F1 (3,). m (a + g ẑ) is the
+    total ground reaction ``force`` (n, 3) N where both feet stood on plates, else
+    ``mass`` × (``com_acc`` + g ẑ)."""
+    tt = _window(strike, toe_off)
+    c = _at(time, com, tt)
+    f = _loads(time, tt, mass, com_acc, force)
+    g_ = np.interp(tt, time, weight_shift)
+    Hy0 = float(np.interp(strike, time, H[:, 1]))
+    F1x = float(cop_trailing_hs[0])
+    num = Hy0 + _trapz(-c[:, 2] * f[:, 0], tt) - _trapz(f[:, 2] * (F1x - c[:, 0]), tt) + F1x * _trapz(f[:, 2] * g_, tt)
+    return float(num / _trapz(f[:, 2] * g_, tt))
+
+
+def placement_limit_frontal(time, *, com, H, toe_off: float, mid_swing: float, mass: float | None = None,
+                            com_acc=None, force=None) -> float:
+    """The mediolateral limit F2y (m, lab y) on the stance foot's COP over the first half of
+    swing (toe off → mid-swing, the COP held at the stance foot, G = 1): where H_x reaches zero
+    at mid-swing from its value at toe off (from dH_x/dt = m[R_y (a_z + g) − R_z a_y]):
+
+        F2y = [−H_x(TO) + ∫ m (a_z + g) c_y + ∫ m R_z a_y] / ∫ m (a_z + g),
+
+    m (a + g ẑ) as in :func:`placement_limit_sagittal`."""
+    tt = _window(toe_off, mid_swing)
+    c = _at(time, com, tt)
+    f = _loads(time, tt, mass, com_acc, force)
+    Hx0 = float(np.interp(toe_off, time, H[:, 0]))
+    num = -Hx0 + _trapz(f[:, 2] * c[:, 1], tt) + _trapz(-c[:, 2] * f[:, 1], tt)
+    return float(num / _trapz(f[:, 2], tt))
+
+
+# ------------------------------------------------------------------ recovery, slips, shapes
+
+def recovery_cycles(curves: np.ndarray, *, baseline: int = 2, min_halfwidth: float = 0.0,
+                    inside_fraction: float = 0.95) -> tuple[int | None, float]:
+    """Cycles to recover after a perturbation, from time-normalised curves (n_cycles, 101).
+
+    The band is the mean ± 2 SD of the first ``baseline`` cycles (half-width at least
+    ``min_halfwidth``); a cycle is inside when at least ``inside_fraction`` of its points are
+    (a noise spike does not count as a perturbation). The first cycle leaving it is the
+    perturbed one; the count runs from it to the first later cycle inside again (1: back
+    within the next cycle).
+    Returns (count: 0 if no cycle leaves the band, None if the last cycle is still outside;
+    peak deviation from the band's mean)."""
+    base = curves[:baseline]
+    mean, sd = base.mean(axis=0), base.std(axis=0, ddof=1) if baseline > 1 else np.zeros(curves.shape[1])
+    half = np.maximum(2 * sd, min_halfwidth)
+    outside = (np.abs(curves - mean) > half).mean(axis=1) > 1 - inside_fraction
+    dev = float(np.abs(curves[baseline:] - mean).max()) if len(curves) > baseline else 0.0
+    after = np.flatnonzero(outside[baseline:])
+    if not after.size:
+        return 0, dev
+    first = baseline + after[0]
+    back = np.flatnonzero(~outside[first + 1:])
+    return (int(back[0] + 1) if back.size else None), dev
+
+
+def slip_measures(heel: np.ndarray, time: np.ndarray, strike: float, off: float, *,
+                  min_distance: float = 0.03, stop_speed: float = 0.1):
+    """Slip of one stance from the heel marker (n, 3) m, over the first half of the stance
+    (before heel-off moves the heel forward in every step): the heel's forward (x) travel
+    between the slip's onset — its first minimum of forward speed after heel strike — and the
+    return of that speed below ``stop_speed`` m/s, and the peak forward speed in between. A
+    stance whose heel travels less than ``min_distance`` is no slip: None. Returns dict(onset,
+    end, distance, peak_velocity)."""
+    from .signal import derivative
+    sel = (time >= strike) & (time <= strike + 0.5 * (off - strike))
+    if sel.sum() < 8:
+        return None
+    t = time[sel]
+    x = heel[sel, 0]
+    if not np.isfinite(x).all():
+        return None
+    v = derivative(x, rate=1.0 / np.median(np.diff(t)))
+    d = np.diff(v)
+    mins = np.flatnonzero((d[:-1] < 0) & (d[1:] >= 0)) + 1
+    i0 = int(mins[0]) if mins.size else 0
+    ipk = i0 + int(np.argmax(v[i0:]))
+    after = np.flatnonzero(v[ipk:] < stop_speed)
+    i1 = ipk + int(after[0]) if after.size else len(t) - 1
+    dist = float(x[i1] - x[i0])
+    if dist < min_distance:
+        return None
+    return {"onset": float(t[i0]), "end": float(t[i1]), "distance": dist, "peak_velocity": float(v[ipk])}
+
+
+def rolling_radius(points: np.ndarray) -> tuple[float, float]:
+    """Least-squares circle (Kåsa fit) through 2D points (k, 2) m: (radius m, RMS residual m)."""
+    p = points[np.isfinite(points).all(axis=1)]
+    if len(p) < 5:
+        return np.nan, np.nan
+    A = np.column_stack([2 * p, np.ones(len(p))])
+    b = (p ** 2).sum(axis=1)
+    (cx, cy, k), *_ = np.linalg.lstsq(A, b, rcond=None)
+    r = np.sqrt(k + cx ** 2 + cy ** 2)
+    return float(r), float(np.sqrt(np.mean((np.hypot(*(p - [cx, cy]).T) - r) ** 2)))
+
+
+def quasi_stiffness(angle: np.ndarray, moment: np.ndarray) -> tuple[float, float]:
+    """Slope (moment unit per rad) of moment against angle over one phase, and its R²."""
+    ok = np.isfinite(angle) & np.isfinite(moment)
+    if ok.sum() < 4 or np.ptp(angle[ok]) == 0:
+        return np.nan, np.nan
+    k, b = np.polyfit(angle[ok], moment[ok], 1)
+    pred = k * angle[ok] + b
+    ss = np.sum((moment[ok] - moment[ok].mean()) ** 2)
+    return float(k), float(1 - np.sum((moment[ok] - pred) ** 2) / ss) if ss > 0 else np.nan
+
+
+def cycle_regions(strike, c_off, c_strike, off, next_strike) -> dict:
+    """The six regions of a gait cycle (seed 003): (start, end) s of initial double support,
+    first and second half of single stance, second double support, first and second half of
+    swing."""
+    ms = 0.5 * (c_off + c_strike)
+    sw = 0.5 * (off + next_strike)
+    return {"ids": (strike, c_off), "ss1": (c_off, ms), "ss2": (ms, c_strike),
+            "sds": (c_strike, off), "sw1": (off, sw), "sw2": (sw, next_strike)}
+
+
+# ------------------------------------------------------------------ the stage
+
+@dataclass(frozen=True)
+class Balance:
+    """Result of the ``balance_metrics`` stage (tidy rows, curves and per-frame series)."""
+    rows: list
+    curves: list
+    series: dict
+    notes: dict = field(default_factory=dict)
+
+    def metrics(self) -> list[dict]:
+        return list(self.rows)
+
+    def cycles(self) -> list[dict]:
+        return list(self.curves)
+
+    def timeseries(self) -> dict:
+        return {"balance": self.series} if self.series else {}
+
+    def info(self) -> dict:
+        return dict(self.notes)
+
+
+def _curve(time, y, t0, t1):
+    return np.interp(t0 + (t1 - t0) * np.linspace(0, 1, 101), time, y, left=np.nan, right=np.nan)
+
+
+def balance_metrics(trial, filtered_markers, wrenches, gait_events, joint_loads=None, joint_angles=None, *,
+                    normalisation: str = "height", rcof_threshold_bw: float = 0.1,
+                    rcof_cutoff_hz: float | None = None, available_cof: float | None = None,
+                    baseline_cycles: int = 2) -> Balance:
+    """Stage: whole-body angular momentum, momentum balance, RCOF, foot-placement limits, margin
+    of stability, recovery (perturbation trials), slips, rolling radius and quasi-stiffness.
+
+    What needs what: RCOF and slips need only the plates and markers (so they are reported
+    even where no body model fits); the margin of stability, rolling radius and quasi-stiffness
+    need ``joint_loads``; H and the placement limits a whole-body model (trunk, head, arms).
+
+    Options: ``normalisation`` of H ("height": M·h·√(g·h), "speed": M·V·h_COM);
+    ``rcof_threshold_bw``: RCOF only where Fz exceeds this fraction of body weight;
+    ``rcof_cutoff_hz``: low-pass of the plate forces for RCOF (None: unfiltered, as friction
+    studies use them — a 6–10 Hz filter lowers the loading peak by about 0.02);
+    ``available_cof``: with it, ``rcof_steps_at_risk`` counts the steps whose loading peak
+    exceeds it; ``baseline_cycles``: the unperturbed cycles at the start of a perturbation
+    trial that define the ±2 SD band (at least ±2 % of their range).
+    """
+    from .forceplates import estimate_body_mass, foot_marker, foot_wrenches
+    mk = filtered_markers.markers
+    jl = joint_loads if joint_loads is not None and joint_loads.states else None
+    time = wrenches.time
+    rate = 1.0 / np.median(np.diff(time))
+    ev = gait_events.events
+    notes, rows, curves = {}, [], []
+    if jl is not None:
+        mass, ground, states = jl.body_mass, jl.ground, jl.states
+    else:
+        ground = {s: (wrenches.force[s], wrenches.free_moment[s], wrenches.cop[s]) for s in ("left", "right")}
+        states = {}
+        mass = trial.subject.mass
+        if mass is None:
+            sides = [s for s in ("left", "right") if len(ev.of("foot_strike", s)) >= 2]
+            mass = estimate_body_mass(trial.force_plates, strikes=ev.of("foot_strike", sides[0])) if sides else None
+            if mass is not None:
+                notes["body_mass"] = f"estimated from the plates: {mass:.1f} kg"
+        notes["kinetics"] = "no joint_loads: RCOF and slips only"
+    if mass is None or not np.isfinite(mass):
+        return Balance([], [], {}, {"skipped": "no body mass (none given, none estimable from the plates)"})
+    whole = all(s in states for s in ("trunk", "head", "pelvis")) and any(s.startswith("upper_arm") for s in states)
+    series = {"time_s": time}
+    com = com_vel = com_acc = None
+    if whole:
+        am = angular_momentum(states)
+        com, com_vel, com_acc = am.com, am.com_vel, am.com_acc
+    elif "pelvis" in states:
+        notes["com"] = ("no upper body in the model: no whole-body H or placement limits; the COM for the "
+                        "margin of stability is approximated by the pelvis COM")
+        p = states["pelvis"]
+        com, com_vel, com_acc = p.com, p.com_vel, p.com_acc
+    valid = (jl.valid["left"] & jl.valid["right"]) if jl is not None else np.zeros(len(time), bool)
+    height = trial.subject.height
+    Hn = None
+    if whole:
+        speed = float(np.nanmean(com_vel[:, 0]))
+        method = normalisation if (normalisation != "height" or height is not None) else "speed"
+        if method != normalisation:
+            notes["normalisation"] = "no subject height: H normalised by M·V·h_COM instead of M·h·√(g·h)"
+        Hn, how = normalise_momentum(am.H, mass=mass, height=height, speed=abs(speed),
+                                     com_height=float(np.nanmean(com[:, 2])), method=method)
+        notes["wbam_normalised_by"] = how
+        for k, plane in enumerate(("frontal", "sagittal", "transverse")):
+            series[f"wbam_{plane}"] = Hn[:, k]
+        dH, tau = momentum_balance(am.H, com, ground, rate=rate)
+        if valid.any():
+            rows.append(dict(metric="momentum_balance_rms", unit="N·m/kg",
+                             value=float(np.sqrt(np.nanmean(np.sum((dH - tau)[valid] ** 2, axis=1))) / mass)))
+    # RCOF per foot
+    thr = rcof_threshold_bw * mass * G
+    raw = foot_wrenches(trial.force_plates, mk, cutoff_hz=rcof_cutoff_hz, contacts=wrenches.contacts)
+    r_foot = {s: rcof(raw.force[s], threshold=thr) for s in ("left", "right")}
+    for s in ("left", "right"):
+        series[f"{s}_rcof"] = np.where(wrenches.measured[s], r_foot[s], np.nan)
+    # leg length for the extrapolated COM
+    legs = dict(trial.subject.leg_length)
+    hips = [states[s].proximal for s in ("thigh_l", "thigh_r") if s in states]
+    xi = None
+    if com is not None and (legs or hips):
+        leg = float(np.mean(list(legs.values()))) if legs else float(np.nanpercentile(np.concatenate([h[:, 2] for h in hips]), 95))
+        if not legs:
+            notes["leg_length"] = f"not given: {leg:.3f} m, the hip centres' 95th-percentile height"
+        xi = extrapolated_com(com, com_vel, leg_length=leg)
+    other = {"left": "right", "right": "left"}
+    stride_by_side = {}
+    for r in gait_events.spatiotemporal:
+        if r["metric"] == "stride_length":
+            stride_by_side.setdefault(r["side"], []).append(r["value"])
+    n_risk = 0
+    for side in ("left", "right"):
+        S = side[0].upper()
+        fs, fo = ev.of("foot_strike", side), ev.of("foot_off", side)
+        cfs, cfo = ev.of("foot_strike", other[side]), ev.of("foot_off", other[side])
+        hn = foot_marker(mk, S, "heel") or foot_marker(mk, S, "ankle")
+        ln = foot_marker(mk, S, "lateral")
+        heel = mk[hn] if hn else None
+        lateral = mk[ln] if ln else None
+        for c, t0 in enumerate(fs, start=1):
+            if not (time[0] <= t0 <= time[-1]):
+                continue
+            # margin of stability at this foot strike (not within 50 ms of the record's ends,
+            # where the filter and the spline derivative of the COM have edge effects)
+            if heel is not None and xi is not None and time[0] + 0.05 <= t0 <= time[-1] - 0.05:
+                x_i = _at(time, xi, np.array([t0]))[0]
+                h = _at(mk.time, heel, np.array([t0]))[0]
+                rows.append(dict(side=side, cycle=c, metric="mos_ap", unit="m", value=float(h[0] - x_i[0])))
+                if lateral is not None:
+                    lat = _at(mk.time, lateral, np.array([t0]))[0]
+                    ml = lat[1] - x_i[1] if side == "left" else x_i[1] - lat[1]
+                    rows.append(dict(side=side, cycle=c, metric="mos_ml", unit="m", value=float(ml)))
+            off = fo[fo > t0]
+            if not off.size:
+                continue
+            off = off[0]
+            # RCOF of this stance, where it stood on a plate
+            if wrenches.stance_measured(side, t0, off):
+                lp, pp = rcof_peaks(r_foot[side], time, t0, off)
+                rows.append(dict(side=side, cycle=c, metric="peak_rcof_loading", unit="1", value=lp))
+                rows.append(dict(side=side, cycle=c, metric="peak_rcof_pushoff", unit="1", value=pp))
+                if available_cof is not None and np.isfinite(lp) and lp > available_cof:
+                    n_risk += 1
+                st = (time >= t0) & (time <= off)
+                y = _curve(time[st], r_foot[side][st], t0, off)
+                curves += [dict(side=side, cycle=c, variable="rcof_stance", unit="1", percent=float(p), value=float(v))
+                           for p, v in zip(np.linspace(0, 100, 101), y) if np.isfinite(v)]
+            # slips: any stance whose heel slides
+            if heel is not None:
+                sl = slip_measures(_at(mk.time, heel, time), time, t0, off)
+                if sl is not None:
+                    rows.append(dict(side=side, cycle=c, metric="slip_distance", unit="m", value=sl["distance"]))
+                    rows.append(dict(side=side, cycle=c, metric="peak_slip_velocity", unit="m/s", value=sl["peak_velocity"]))
+                    rows.append(dict(side=side, cycle=c, metric="slip_onset", unit="s", value=sl["onset"]))
+            # rolling radius: the COP path from heel strike to the other foot's strike, in the
+            # shank frame with its origin at the ankle (Hansen et al. 2004), sagittal (x, z)
+            sg = "_l" if side == "left" else "_r"
+            nxt = cfs[cfs > t0]
+            if wrenches.stance_measured(side, t0, off) and nxt.size and f"shank{sg}" in states:
+                sel = (time >= t0) & (time <= min(nxt[0], off)) & np.isfinite(ground[side][2][:, 0])
+                sh = states[f"shank{sg}"]
+                ankle = states[f"foot{sg}"].proximal
+                loc = np.einsum("nji,nj->ni", sh.rotation[sel], ground[side][2][sel] - ankle[sel])
+                rad, _ = rolling_radius(loc[:, [0, 2]])
+                rows.append(dict(side=side, cycle=c, metric="foot_rolling_radius", unit="m", value=rad))
+            # quasi-stiffness of the ankle in controlled dorsiflexion (seed 002): from the
+            # stance's first plantarflexion minimum to its maximum dorsiflexion
+            if jl is not None and joint_angles is not None and ("ankle", side) in joint_angles.angles \
+                    and ("ankle", side) in jl.moments \
+                    and wrenches.stance_measured(side, t0, off):
+                st = (time >= t0) & (time <= off)
+                ang = joint_angles.angles[("ankle", side)][st, 0]
+                mom = jl.moments[("ankle", side)][st, 0]
+                if np.isfinite(ang).sum() > 8:
+                    i_min = int(np.nanargmin(ang[: max(len(ang) // 3, 2)]))
+                    i_max = int(np.nanargmax(ang))
+                    if i_max - i_min >= 4:
+                        k, r2 = quasi_stiffness(ang[i_min:i_max + 1], mom[i_min:i_max + 1])
+                        rows.append(dict(side=side, cycle=c, metric="quasi_stiffness_ankle_dorsiflexion",
+                                         unit="N·m/kg/rad", value=k))
+                        rows.append(dict(side=side, cycle=c, metric="quasi_stiffness_ankle_dorsiflexion_r2",
+                                         unit="1", value=r2))
+            if not whole:
+                continue
+            # foot placement: this foot leads; double support to the other foot's toe off
+            c_off = cfo[cfo > t0]
+            if not c_off.size:
+                continue
+            c_off = c_off[0]
+            lead, trail = side, other[side]
+            F1 = _at(time, ground[trail][2], np.array([t0]))[0]
+            F2 = _at(time, ground[lead][2], np.array([c_off]))[0]
+            if not (np.isfinite(F1).all() and np.isfinite(F2).all()):
+                continue
+            both = (time >= t0) & (time <= c_off)
+            measured = wrenches.measured[lead][both].all() and wrenches.measured[trail][both].all()
+            fl, ft = ground[lead][0][:, 2], ground[trail][0][:, 2]
+            if measured:
+                with np.errstate(invalid="ignore", divide="ignore"):
+                    Gt = np.clip(np.nan_to_num(fl / (fl + ft)), 0, 1)
+                notes["weight_shift"] = "measured: Fz_lead / (Fz_lead + Fz_trail)"
+            else:
+                u = np.clip((time - t0) / (c_off - t0), 0, 1)
+                Gt = 3 * u ** 2 - 2 * u ** 3
+                notes["weight_shift"] = "assumed where a foot was off the plates: G = 3u² − 2u³"
+            total = (ground[lead][0] + ground[trail][0]) if measured else None
+            lim = placement_limit_sagittal(time, mass=mass, com=com, com_acc=com_acc, H=am.H, force=total,
+                                           cop_trailing_hs=F1, weight_shift=Gt, strike=t0, toe_off=c_off)
+            stride = np.mean(stride_by_side.get(lead, [])) if stride_by_side.get(lead) else np.nan
+            rows += [dict(side=lead, cycle=c, metric="placement_limit_sagittal", unit="m", value=lim),
+                     dict(side=lead, cycle=c, metric="placement_margin_sagittal", unit="m", value=float(F2[0] - lim)),
+                     dict(side=lead, cycle=c, metric="placement_limit_sagittal_pct_stride", unit="%",
+                          value=float(100 * (lim - F1[0]) / stride)),
+                     dict(side=lead, cycle=c, metric="placement_sagittal_pct_stride", unit="%",
+                          value=float(100 * (F2[0] - F1[0]) / stride)),
+                     dict(side=lead, cycle=c, metric="placement_weight_shift_measured", unit="1", value=float(measured))]
+            # frontal: the trailing foot swings from c_off to its next strike; first half of swing
+            t_next = cfs[cfs > c_off]
+            if t_next.size and t_next[0] <= time[-1]:
+                ms = 0.5 * (c_off + t_next[0])
+                single = (time >= c_off) & (time <= ms)
+                total = ground[lead][0] if wrenches.measured[lead][single].all() else None
+                limy = placement_limit_frontal(time, mass=mass, com=com, com_acc=com_acc, H=am.H, force=total,
+                                               toe_off=c_off, mid_swing=ms)
+                width = F2[1] - F1[1]
+                rows += [dict(side=lead, cycle=c, metric="placement_limit_frontal", unit="m", value=limy),
+                         dict(side=lead, cycle=c, metric="placement_limit_frontal_pct_step_width", unit="%",
+                              value=float(100 * (limy - F1[1]) / width)),
+                         dict(side=lead, cycle=c, metric="placement_margin_frontal", unit="m",
+                              value=float((F2[1] - limy) * np.sign(width)))]
+    if available_cof is not None:
+        rows.append(dict(metric="rcof_steps_at_risk", unit="count", value=float(n_risk)))
+    # H per cycle: curves, ranges, regions; the frontal swing relation; recovery
+    if Hn is not None:
+        swing_pairs = []
+        for side in ("left", "right"):
+            fs, fo = ev.of("foot_strike", side), ev.of("foot_off", side)
+            cfs, cfo = ev.of("foot_strike", other[side]), ev.of("foot_off", other[side])
+            per_plane = {p: [] for p in PLANES}
+            for c, (t0, t1) in enumerate(zip(fs[:-1], fs[1:]), start=1):
+                if t0 < time[0] or t1 > time[-1]:
+                    continue
+                for plane in PLANES:
+                    y = _curve(time, Hn[:, PLANE_AXIS[plane]], t0, t1)
+                    if not np.isfinite(y).all():
+                        continue
+                    per_plane[plane].append(y)
+                    curves += [dict(side=side, cycle=c, variable=f"wbam_{plane}", unit="1", percent=float(p), value=float(v))
+                               for p, v in zip(np.linspace(0, 100, 101), y)]
+                    rows.append(dict(side=side, cycle=c, metric=f"wbam_range_{plane}", unit="1", value=float(np.ptp(y))))
+                off, c_off, c_on = fo[(fo > t0) & (fo < t1)], cfo[(cfo > t0) & (cfo < t1)], cfs[(cfs > t0) & (cfs < t1)]
+                if off.size and c_off.size and c_on.size:
+                    for reg, (a, b) in cycle_regions(t0, c_off[0], c_on[0], off[0], t1).items():
+                        sel = (time >= a) & (time <= b)
+                        if sel.sum() >= 2:
+                            for plane in PLANES:
+                                rows.append(dict(side=side, cycle=c, metric=f"wbam_region_range_{plane}_{reg}", unit="1",
+                                                 value=float(np.ptp(Hn[sel, PLANE_AXIS[plane]]))))
+                    ms = 0.5 * (off[0] + t1)
+                    h0, h1 = np.interp([off[0], ms], time, Hn[:, 0])
+                    swing_pairs.append((h0, h1 - h0))
+            if trial.kind == "perturbation":
+                for plane in PLANES:
+                    cur = np.array(per_plane[plane])
+                    if len(cur) > baseline_cycles + 1:
+                        # two baseline cycles give a poor SD: the band is at least 2 % of
+                        # the baseline's range wide (noise-free cycles are nearly identical)
+                        n, dev = recovery_cycles(cur, baseline=baseline_cycles,
+                                                 min_halfwidth=0.02 * float(np.ptp(cur[:baseline_cycles].mean(axis=0))))
+                        rows.append(dict(side=side, metric=f"recovery_cycles_{plane}", unit="count",
+                                         value=float(n) if n is not None else np.nan))
+                        rows.append(dict(side=side, metric=f"recovery_peak_deviation_{plane}", unit="1", value=dev))
+        if len(swing_pairs) >= 3:
+            a, b = np.array(swing_pairs).T
+            rows.append(dict(metric="wbam_frontal_swing_r", unit="1", value=float(np.corrcoef(a, b)[0, 1])))
+    return Balance(rows, curves, series, notes)
