@@ -242,7 +242,8 @@ def gait_events(trial, filtered_markers, wrenches=None, *, plate_threshold_n: fl
     if pelvis is None and "LASI" in mk and "RASI" in mk:
         pelvis = 0.5 * (mk["LASI"] + mk["RASI"])
     offsets = {}
-    if pelvis is not None:
+    # a standing or functional trial has no steps: Zeni's extrema would be noise
+    if pelvis is not None and trial.kind not in ("static", "functional", "calibration"):
         zeni = {}
         for side, S in (("left", "L"), ("right", "R")):
             heel = _heel_label(mk, S)
