@@ -142,6 +142,32 @@ def bench_kinetics(tmp: Path) -> dict:
             "derivatives_and_id_s": round(total, 3), "tree_newton_euler_s": round(ne, 3)}
 
 
+def bench_film_elements(tmp: Path) -> dict:
+    """Conditioning (spatial, temporal), regions (whole trial) and contact elements of a 60 s
+    synthetic film at 100 Hz, two feet (the contact_elements stage's film work)."""
+    import numpy as np
+    from gaitlab.pressure import condition, contact_elements_of, film_coordinates, name_regions, trial_regions
+    from gaitlab.synth.film import film_frames, film_layout
+    from gaitlab.synth.walker import WalkerParams, geometry
+    geo = geometry(WalkerParams())
+    t = np.arange(6000) / 100.0
+    phase = (t % 1.03) / 1.03
+    fz = np.where(phase < 0.62, 700 * np.sin(np.pi * phase / 0.62) + 50, 0.0)
+    cop = np.column_stack([-0.04 + 0.22 * np.clip(phase / 0.62, 0, 1), np.zeros_like(t)])
+    films = {side: (film_frames(fz, cop, film_layout(geo, side)), film_layout(geo, side).mask)
+             for side in ("left", "right")}
+
+    def run():
+        for side, (v, mask) in films.items():
+            c = condition(v, mask, rate=100.0)
+            xy = film_coordinates(c.shape[1:], 0.00508)
+            lab = trial_regions(c)
+            contact_elements_of(c, lab, name_regions(lab, xy, side=side), xy, area=0.00508 ** 2)
+
+    return {"case": "film conditioning + regions + elements, 60 s at 100 Hz, 60 x 20, two feet",
+            "seconds": round(_median_time(run, repeats=3), 3)}
+
+
 def main() -> None:
     with tempfile.TemporaryDirectory() as d:
         tmp = Path(d)
@@ -149,7 +175,8 @@ def main() -> None:
                                "platform": platform.platform()},
                    "when": time.strftime("%Y-%m-%dT%H:%M:%S"),
                    "cases": [bench_read(tmp), bench_inspect(tmp), bench_pressure(tmp), bench_synth(tmp),
-                             bench_tracking(tmp), bench_kinetics(tmp)]}
+                             bench_tracking(tmp), bench_kinetics(tmp),
+                             bench_film_elements(tmp)]}
     out = HERE / "results" / "latest.json"     # foundation.json: the figures of the first issue
     out.write_text(json.dumps(results, indent=2) + "\n")
     print(json.dumps(results, indent=2))

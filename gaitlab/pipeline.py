@@ -46,6 +46,7 @@ from .dynamics import joint_loads
 from .events import gait_events
 from .forceplates import wrenches
 from .joints import joint_angles, joint_centres
+from .pressure import contact_elements
 from .quality import data_quality
 from .signal import filtered_markers
 from .tracking import segment_poses
@@ -58,6 +59,7 @@ STAGES: dict[str, Callable] = {
     "data_quality": data_quality,
     "filtered_markers": filtered_markers,
     "wrenches": wrenches,
+    "contact_elements": contact_elements,
     "gait_events": gait_events,
     "segment_poses": segment_poses,
     "joint_centres": joint_centres,

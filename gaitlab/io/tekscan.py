@@ -247,7 +247,13 @@ def inspect_pressure(path: str | os.PathLike) -> dict:
     if not np.any(f.values > 0):
         problems.append({"code": "film_empty", "severity": "warning",
                          "message": "no sensel is ever loaded"})
-    return {"file": str(path), "format": path.suffix.lower().lstrip("."),
+    regions = []
+    if np.any(f.values > 0):
+        from ..pressure import condition, film_coordinates, frame_region_table
+        v = condition(f.values, f.mask, rate=f.rate, cutoff_hz=None)      # spatial smoothing, noise floor
+        regions = frame_region_table(v, film_coordinates(f.shape, f.pitch), area=float(np.prod(f.pitch)),
+                                     side=f.side)
+    return {"file": str(path), "format": path.suffix.lower().lstrip("."), "regions": regions,
             "frames": f.n_frames, "rows": f.shape[0], "cols": f.shape[1],
             "pitch_m": [float(x) for x in f.pitch], "rate": f.rate, "duration": f.n_frames / f.rate,
             "sensels_inside": int(f.mask.sum()), "peak_pressure_pa": sat,

@@ -4,8 +4,8 @@ of pressure follows the foot's COP.
 
 The film is a grid of ``rows × cols`` sensels (row 0 at the toe end, as Tekscan exports), fixed
 under the foot with a small, known offset and rotation (the truth of the three-point
-calibration). Sensels ahead of the MTP line lie under the toes. Regions are Gaussian blobs at
-least five standard deviations apart, so a 1 %-of-maximum region growing separates them.
+calibration). Sensels ahead of the MTP line lie under the toes. Regions are Gaussian blobs whose
+1 %-of-peak contours do not touch, so a 1 %-of-maximum region growing separates them.
 """
 from __future__ import annotations
 
@@ -52,9 +52,11 @@ def film_layout(geo: Geometry, side: str, *, rows: int = 60, cols: int = 20, pit
     mask = np.abs(v) <= half
     mx = geo.mtp[0]
     centres = {"heel": (geo.heel[0] + 0.026, 0.0), "forefoot": (mx - 0.02, 0.004 * lat),
-               "hallux": (mx + 0.040, -0.022 * lat), "toes": (mx + 0.030, 0.022 * lat)}
+               "hallux": (mx + 0.040, -0.022 * lat), "toes": (mx + 0.030, 0.030 * lat)}
+    # hallux and lesser toes: their 1 %-of-peak contours (3.03 σ) stay 12 mm apart, so the
+    # region growing separates them even when both are loaded alike
     sigma = {"heel": (0.016, 0.013), "forefoot": (0.009, 0.022), "hallux": (0.0065, 0.0065),
-             "toes": (0.005, 0.009)}
+             "toes": (0.005, 0.007)}
     return FilmLayout(rows, cols, pitch, T, centres, sigma, mask, xy)
 
 

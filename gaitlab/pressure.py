@@ -1,0 +1,431 @@
+"""In-shoe pressure films to regions and contact elements (METHODS.md §10; seed 003, chapter 3).
+
+Films are (n_frames, rows, cols) arrays in Pa with a sensel mask (:class:`gaitlab.trial.
+PressureFrames`); row 0 is at the toe end (as Tekscan exports). Film coordinates of a sensel:
+u along the foot from the heel end of the film (m), v across it to the film's left (m). Plain
+functions, numpy in and out, then the ``contact_elements`` stage.
+
+- Conditioning: a Gaussian spatial smoothing of each frame (normalised by the mask, so the
+  insole's edge is not darkened), a zero-lag temporal low-pass of each sensel, and a quintic
+  spline resampling to the motion-capture rate.
+- Synchronisation: the film's summed force against the plate's vertical force of that foot by
+  cross-correlation, bounded search, sub-sample peak (:func:`gaitlab.signal.lag`).
+- Calibration: each frame scaled so that its summed force equals the foot's measured vertical
+  force (where the foot is loaded).
+- Regions: breadth-first growth from the largest sensel over its 8 neighbours while the value is
+  at least 1 % of the maximum, repeated on what is left. Over a whole trial at once this is
+  8-connected labelling of each frame's thresholded image (:func:`regions`); :func:`bfs_regions`
+  is the plain breadth-first search the tests compare it with.
+- Contact elements: force-weighted k-means per region on the sensel positions (seed defaults 4
+  heel, 4 midfoot/forefoot, 1 hallux, 1 toes), each sensel's force given to its nearest element.
+"""
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass, field
+
+import numpy as np
+
+__all__ = ["film_coordinates", "condition", "film_lag", "calibrate", "regions", "bfs_regions",
+           "trial_regions", "name_regions", "region_table", "frame_region_table", "contact_elements_of", "ContactElements",
+           "contact_elements", "REGION_FRACTION", "ELEMENTS_PER_REGION"]
+
+#: a region grows over sensels of at least this fraction of the (frame's) maximum
+REGION_FRACTION = 0.01
+#: contact elements per named region (seed 003)
+ELEMENTS_PER_REGION = {"heel": 4, "midfoot": 4, "forefoot": 4, "hallux": 1, "toes": 1}
+
+
+def film_coordinates(shape: tuple[int, int], pitch) -> np.ndarray:
+    """Sensel centres (rows, cols, 2) in film coordinates (u from the heel end, v to the left), m."""
+    rows, cols = shape
+    p = np.broadcast_to(np.asarray(pitch, float), (2,))
+    u = (rows - 1 - np.arange(rows))[:, None] * p[0] + 0.5 * p[0] + 0 * np.arange(cols)[None, :]
+    v = (np.arange(cols)[None, :] - (cols - 1) / 2) * p[1] + 0 * np.arange(rows)[:, None]
+    return np.stack([u, v], axis=-1)
+
+
+def condition(values: np.ndarray, mask: np.ndarray, *, rate: float, spatial_sigma: float = 0.5,
+              cutoff_hz: float | None = 10.0, noise_floor: float = 1000.0, new_rate: float | None = None,
+              t0: float = 0.0, new_t0: float | None = None, n_out: int | None = None) -> np.ndarray:
+    """Smoothed, low-passed and resampled pressure (n_out, rows, cols), Pa, ≥ 0, 0 outside the mask.
+
+    Parameters
+    ----------
+    values : (n, rows, cols) Pa;  mask : (rows, cols) bool
+    rate : film rate, Hz
+    spatial_sigma : Gaussian σ in sensels (0: none)
+    cutoff_hz : zero-lag Butterworth cut-off of each sensel (None: none)
+    noise_floor : Pa; values below it are set to 0 (the filters' ringing, and the film's
+        resolution: without it a nearly unloaded frame's 1 %-of-maximum level joins everything)
+    new_rate, new_t0, n_out : the output grid (film clock); None: the film's own frames
+    """
+    from scipy.ndimage import gaussian_filter
+    from .signal import lowpass, resample
+    x = np.where(mask, np.asarray(values, float), 0.0)
+    if spatial_sigma > 0:
+        w = gaussian_filter(mask.astype(float), spatial_sigma, mode="constant")
+        x = gaussian_filter(x, (0, spatial_sigma, spatial_sigma), mode="constant")
+        x = np.divide(x, w, out=np.zeros_like(x), where=w > 1e-9)
+    inside = x[:, mask]                                   # (n, sensels): only the insole's
+    if cutoff_hz is not None and cutoff_hz < 0.5 * rate:
+        inside = lowpass(inside, rate=rate, cutoff=cutoff_hz)
+    if new_rate is not None:
+        inside = resample(inside, rate=rate, new_rate=new_rate, t0=t0, new_t0=new_t0, n_out=n_out)
+    inside = np.nan_to_num(inside)
+    inside[inside < noise_floor] = 0.0
+    out = np.zeros((inside.shape[0],) + mask.shape)
+    out[:, mask] = inside
+    return out
+
+
+def film_lag(total: np.ndarray, fz: np.ndarray, *, rate: float, max_lag: float = 0.5) -> tuple[float, float]:
+    """Delay (s) of the film's summed force ``total`` behind the plate's ``fz`` (same times and
+    rate), and the correlation at the peak (:func:`gaitlab.signal.lag`)."""
+    from .signal import lag
+    return lag(total, fz, rate=rate, max_lag=max_lag)
+
+
+def calibrate(values: np.ndarray, fz: np.ndarray, *, area: float, threshold: float = 20.0) -> tuple[np.ndarray, float]:
+    """Scale each frame (n, rows, cols) so its summed force (Σ p · area, N) equals ``fz`` (n,) N
+    where the foot is loaded (fz ≥ ``threshold`` and the film reads something); other frames
+    are zeroed. Returns the calibrated frames and the median raw/measured force ratio."""
+    total = values.sum(axis=(1, 2)) * area
+    ok = (fz >= threshold) & (total > 0)
+    scale = np.divide(fz, total, out=np.zeros_like(total, dtype=float), where=ok)
+    ratio = float(np.median(total[ok] / fz[ok])) if ok.any() else float("nan")
+    return values * scale[:, None, None], ratio
+
+
+def regions(values: np.ndarray, *, fraction: float = REGION_FRACTION) -> tuple[np.ndarray, np.ndarray]:
+    """Regions of every frame at once: (labels (n, rows, cols) int, 0 = none; count (n,)).
+
+    Labels within a frame are numbered by their peak pressure (1 = the region of the largest
+    sensel), as the breadth-first search finds them; a sensel belongs to a region when it is
+    ≥ ``fraction`` × the frame's maximum and 8-connected to it. No per-frame Python loop: one
+    3D labelling with a structure that connects within frames only."""
+    from scipy import ndimage
+    v = np.asarray(values, float)
+    n = v.shape[0]
+    peak = v.reshape(n, -1).max(axis=1)
+    on = (v >= fraction * peak[:, None, None]) & (v > 0)
+    structure = np.zeros((3, 3, 3), bool)
+    structure[1] = True
+    lab, k = ndimage.label(on, structure=structure)
+    if k == 0:
+        return np.zeros(v.shape, int), np.zeros(n, int)
+    flat = lab.ravel()
+    sel = flat > 0
+    pk = np.full(k + 1, -np.inf)
+    np.maximum.at(pk, flat[sel], v.ravel()[sel])
+    pk = pk[1:]
+    # labels are given in raster order and never join frames: frame f holds a contiguous run
+    last = np.maximum.accumulate(lab.reshape(n, -1).max(axis=1))
+    frame = np.searchsorted(last, np.arange(1, k + 1))
+    # renumber by frame, then by decreasing peak
+    order = np.lexsort((-pk, frame))
+    rank = np.empty(k, int)
+    first = np.r_[0, np.flatnonzero(np.diff(frame[order])) + 1]
+    pos = np.arange(k) - np.repeat(first, np.diff(np.r_[first, k]))
+    rank[order] = pos + 1
+    out = np.where(lab > 0, rank[np.maximum(lab - 1, 0)], 0)
+    count = np.bincount(frame, minlength=n)
+    return out, count
+
+
+def bfs_regions(frame: np.ndarray, *, fraction: float = REGION_FRACTION) -> np.ndarray:
+    """The plain breadth-first search of seed 003 on one frame (rows, cols): from the largest
+    unassigned sensel grow over the 8 neighbours while the value is ≥ ``fraction`` × the frame's
+    maximum; repeat on what is left. Labels (rows, cols), 1 = the first region found."""
+    f = np.asarray(frame, float)
+    lab = np.zeros(f.shape, int)
+    if f.max(initial=0.0) <= 0:
+        return lab
+    level = fraction * f.max()
+    k = 0
+    while True:
+        cand = np.where((lab == 0) & (f >= level) & (f > 0), f, -np.inf)
+        if not np.isfinite(cand).any():
+            return lab
+        start = np.unravel_index(np.argmax(cand), f.shape)
+        k += 1
+        lab[start] = k
+        q = deque([start])
+        while q:
+            r, c = q.popleft()
+            for dr in (-1, 0, 1):
+                for dc in (-1, 0, 1):
+                    rr, cc = r + dr, c + dc
+                    if (0 <= rr < f.shape[0] and 0 <= cc < f.shape[1] and lab[rr, cc] == 0
+                            and f[rr, cc] >= level and f[rr, cc] > 0):
+                        lab[rr, cc] = k
+                        q.append((rr, cc))
+
+
+def trial_regions(values: np.ndarray, *, fraction: float = REGION_FRACTION, min_share: float = 0.01) -> np.ndarray:
+    """The regions of a whole trial (rows, cols) int, 0 = none.
+
+    Every frame's regions (:func:`regions`) are joined where they share a sensel, across
+    frames: a region of the trial is a connected set of frame regions. (The peak-pressure
+    image would not do: it joins the hallux and the lesser toes, loaded together at different
+    levels.) Trial regions carrying less than ``min_share`` of the trial's summed force (a few
+    sensels flickering at the threshold) are dropped. Numbered by decreasing summed force."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+    v = np.asarray(values, float)
+    lab, count = regions(v, fraction=fraction)
+    n, R, C = v.shape
+    offset = np.r_[0, np.cumsum(count)[:-1]]
+    K = int(count.sum())
+    if K == 0:
+        return np.zeros((R, C), int)
+    f_idx, r_idx, c_idx = np.nonzero(lab)
+    node = offset[f_idx] + lab[f_idx, r_idx, c_idx] - 1                 # frame region id
+    sensel = K + r_idx * C + c_idx
+    g = coo_matrix((np.ones(len(node)), (node, sensel)), shape=(K + R * C, K + R * C))
+    _, comp = connected_components(g, directed=False)
+    used = np.zeros(R * C, bool)
+    used[r_idx * C + c_idx] = True
+    smap = np.where(used, comp[K:], -1).reshape(R, C)
+    load = v.sum(axis=0)
+    ids = [c for c in np.unique(smap) if c >= 0]
+    total = load[smap >= 0].sum()
+    keep = sorted((c for c in ids if load[smap == c].sum() >= min_share * total),
+                  key=lambda c: -load[smap == c].sum())
+    out = np.zeros((R, C), int)
+    for k, c in enumerate(keep, start=1):
+        out[smap == c] = k
+    return out
+
+
+def name_regions(labels: np.ndarray, xy: np.ndarray, *, side: str = "") -> dict:
+    """Anatomical names for the regions of a label image (rows, cols) from their centroids in
+    film coordinates ``xy`` (rows, cols, 2): along the film, u < 35 % heel, 35–55 % midfoot,
+    55–80 % forefoot, beyond toes; of the toe regions the most medial is the hallux when the
+    side is known. Names are made unique with a number; label → name."""
+    length = xy[..., 0].max() + xy[..., 0].min()
+    out, toes = {}, []
+    for k in range(1, labels.max() + 1):
+        sel = labels == k
+        if not sel.any():
+            continue
+        u, v = xy[sel].mean(axis=0)
+        f = u / length
+        name = "heel" if f < 0.35 else "midfoot" if f < 0.55 else "forefoot" if f < 0.8 else "toes"
+        if name == "toes":
+            toes.append((k, v))
+        out[k] = name
+    if side in ("left", "right") and toes:
+        # medial is to the film's right (−v) on the left foot, to its left (+v) on the right
+        medial = min(toes, key=lambda kv: kv[1] if side == "left" else -kv[1])[0]
+        out[medial] = "hallux"
+    seen: dict = {}
+    for k in sorted(out):
+        n = out[k]
+        seen[n] = seen.get(n, 0) + 1
+        if seen[n] > 1:
+            out[k] = f"{n}_{seen[n]}"
+    return out
+
+
+def region_table(values: np.ndarray, labels: np.ndarray, names: dict, *, area: float) -> list[dict]:
+    """One row per region: name, contact_area_m2 (the largest loaded area of any frame),
+    peak_pressure_pa, frames_loaded."""
+    rows = []
+    for k, name in names.items():
+        sel = labels == k
+        v = values[:, sel]
+        loaded = v > 0
+        rows.append({"name": name, "contact_area_m2": float(loaded.sum(axis=1).max(initial=0) * area),
+                     "peak_pressure_pa": float(v.max(initial=0.0)),
+                     "frames_loaded": int(loaded.any(axis=1).sum())})
+    return rows
+
+
+def _name_of(u_frac: np.ndarray) -> np.ndarray:
+    return np.where(u_frac < 0.35, "heel", np.where(u_frac < 0.55, "midfoot", np.where(u_frac < 0.8, "forefoot", "toes")))
+
+
+def frame_region_table(values: np.ndarray, xy: np.ndarray, *, area: float, side: str = "",
+                       fraction: float = REGION_FRACTION) -> list[dict]:
+    """Regions as each frame shows them, named by their centroid along the film (as
+    :func:`name_regions`; of two toe regions in a frame the medial one is the hallux when the
+    side is known) and summarised per name: the largest area any frame gives it
+    (contact_area_m2), its peak pressure, and the frames it appears in. A real foot is one
+    connected region in mid-stance; its heel, forefoot and toes show apart at heel strike and
+    push-off, which is what this table reports."""
+    from scipy import ndimage
+    v = np.asarray(values, float)
+    lab, count = regions(v, fraction=fraction)
+    n = v.shape[0]
+    K = int(count.sum())
+    if K == 0:
+        return []
+    offset = np.r_[0, np.cumsum(count)[:-1]]
+    gid = np.where(lab > 0, lab + offset[:, None, None], 0)
+    idx = np.arange(1, K + 1)
+    length = xy[..., 0].max() + xy[..., 0].min()
+    u = ndimage.mean(np.broadcast_to(xy[..., 0], v.shape), gid, idx)
+    w = ndimage.mean(np.broadcast_to(xy[..., 1], v.shape), gid, idx)
+    size = ndimage.sum(np.ones(v.shape), gid, idx)
+    peak = ndimage.maximum(v, gid, idx)
+    frame = np.repeat(np.arange(n), count)
+    names = _name_of(u / length).astype(object)
+    if side in ("left", "right"):
+        toes = np.flatnonzero(names == "toes")
+        for f in np.unique(frame[toes]):
+            sel = toes[frame[toes] == f]
+            names[sel[np.argmin(w[sel] if side == "left" else -w[sel])]] = "hallux"
+    rows = []
+    for name in ("heel", "midfoot", "forefoot", "hallux", "toes"):
+        sel = names == name
+        if sel.any():
+            rows.append({"name": name, "contact_area_m2": float(size[sel].max() * area),
+                         "peak_pressure_pa": float(peak[sel].max()), "frames_loaded": int(len(np.unique(frame[sel])))})
+    return rows
+
+
+@dataclass(frozen=True)
+class ContactElements:
+    """Contact elements of one film.
+
+    Attributes
+    ----------
+    positions : ndarray (k, 2), m, film coordinates (u, v)
+    region : tuple of str, the region of each element
+    force : ndarray (n, k), N, each element's share of the film's force per frame
+    sensel_element : ndarray (rows, cols) int, the element of each sensel (−1: none)
+    """
+    positions: np.ndarray
+    region: tuple
+    force: np.ndarray
+    sensel_element: np.ndarray
+
+
+def contact_elements_of(values: np.ndarray, labels: np.ndarray, names: dict, xy: np.ndarray, *,
+                        area: float, per_region: dict | None = None, seed: int = 0) -> ContactElements:
+    """Force-weighted k-means of each region's sensel positions (weights: each sensel's force
+    summed over the trial) into ``per_region[name]`` elements (default
+    :data:`ELEMENTS_PER_REGION`; numbered names take their base name's count); each sensel's
+    force goes to its nearest element of its region."""
+    from sklearn.cluster import KMeans
+    per = dict(ELEMENTS_PER_REGION, **(per_region or {}))
+    load = values.sum(axis=0) * area                         # (rows, cols) N·frames
+    pos, reg = [], []
+    owner = np.full(labels.shape, -1)
+    for k, name in names.items():
+        sel = (labels == k) & (load > 0)
+        if not sel.any():
+            continue
+        pts, w = xy[sel], load[sel]
+        m = min(per.get(name.split("_")[0], 1), len(pts))
+        km = KMeans(n_clusters=m, n_init=4, random_state=seed).fit(pts, sample_weight=w)
+        base = len(pos)
+        pos += list(km.cluster_centers_)
+        reg += [name] * m
+        d = np.linalg.norm(pts[:, None, :] - km.cluster_centers_[None], axis=2)
+        owner[sel] = base + np.argmin(d, axis=1)
+    P = np.array(pos).reshape(-1, 2)
+    flat = values.reshape(values.shape[0], -1) * area
+    o = owner.ravel()
+    F = np.zeros((values.shape[0], len(P)))
+    for e in range(len(P)):                                   # per element, not per frame
+        F[:, e] = flat[:, o == e].sum(axis=1)
+    return ContactElements(P, tuple(reg), F, owner)
+
+
+# ------------------------------------------------------------------ the stage
+
+@dataclass(frozen=True)
+class FilmResult:
+    side: str
+    lag: float
+    sync_r: float
+    calibration_ratio: float
+    regions: list
+    elements: ContactElements
+    total_error: float           # max |film total − Fz| / Fz where loaded
+
+
+@dataclass(frozen=True)
+class ContactElementsResult:
+    """Result of the ``contact_elements`` stage: per foot with a film."""
+    time: np.ndarray
+    films: dict = field(default_factory=dict)
+
+    def metrics(self) -> list[dict]:
+        rows = []
+        for side, f in self.films.items():
+            rows += [dict(side=side, metric="film_lag", value=f.lag, unit="s"),
+                     dict(side=side, metric="film_sync_r", value=f.sync_r, unit="1"),
+                     dict(side=side, metric="film_calibration_ratio", value=f.calibration_ratio, unit="1")]
+            for r in f.regions:
+                rows += [dict(side=side, metric=f"contact_area_{r['name']}", value=r["contact_area_m2"], unit="m²"),
+                         dict(side=side, metric=f"peak_pressure_{r['name']}", value=r["peak_pressure_pa"], unit="Pa")]
+        return rows
+
+    def info(self) -> dict:
+        return {side: {"lag_s": f.lag, "sync_r": f.sync_r, "regions": f.regions,
+                       "elements": [dict(region=r, u_m=float(p[0]), v_m=float(p[1]))
+                                    for r, p in zip(f.elements.region, f.elements.positions)]}
+                for side, f in self.films.items()}
+
+    def timeseries(self) -> dict:
+        if not self.films:
+            return {}
+        cols = {"time_s": self.time}
+        for side, f in self.films.items():
+            for e, name in enumerate(f.elements.region):
+                cols[f"{side}_element{e + 1}_{name}_N"] = f.elements.force[:, e]
+        return {"contact_elements": cols}
+
+
+def contact_elements(trial, wrenches, *, spatial_sigma: float = 0.5, cutoff_hz: float = 10.0,
+                     noise_floor_pa: float = 1000.0, max_lag_s: float = 0.5,
+                     threshold_n: float = 20.0) -> ContactElementsResult:
+    """Stage: each foot's film conditioned and resampled to the marker times, synchronised to
+    that foot's plate force, calibrated to it, cut into regions and contact elements.
+
+    The lag is found on the film at its own rate against the plate force resampled to it;
+    ``film_lag`` (s) is the capture time of the film clock's zero (positive: the film started
+    later); ``film_sync_r`` the correlation of the aligned film total with the plate force over
+    the frames the plate measured. The film is then resampled onto the marker frames. Frames where the foot stood on
+    a plate are calibrated to its force; the others are divided by the median film/plate ratio. Feet without a film, or
+    whose foot never stood on a plate, are skipped (said in ``info``)."""
+    time = wrenches.time
+    out = {}
+    for side, film in trial.pressure.items():
+        fz_m = wrenches.force[side][:, 2]
+        if not (wrenches.measured[side].any()):
+            continue
+        area = float(np.prod(film.pitch))
+        raw = condition(film.values, film.mask, rate=film.rate, spatial_sigma=spatial_sigma, cutoff_hz=cutoff_hz,
+                        noise_floor=noise_floor_pa)
+        # the plate force at the film rate, from the capture start, for the lag search
+        grid = time[0] + np.arange(int((time[-1] - time[0]) * film.rate) + 1) / film.rate
+        fz_f = np.interp(grid, time, fz_m)
+        tot = raw.sum(axis=(1, 2)) * area
+        n = min(len(grid), len(tot))
+        # the film's clock starts at the capture's start plus the lag: compare from there
+        found, r = film_lag(tot[:n], fz_f[:n], rate=film.rate, max_lag=max_lag_s)
+        offset = time[0] - film.start_time - found          # capture time = film time + offset
+        # resample onto the marker frames: capture time t ↔ film time t − offset
+        vals = condition(film.values, film.mask, rate=film.rate, spatial_sigma=spatial_sigma, cutoff_hz=cutoff_hz,
+                         noise_floor=noise_floor_pa, new_rate=1.0 / np.median(np.diff(time)), t0=film.start_time,
+                         new_t0=time[0] - offset, n_out=len(time))
+        measured = wrenches.measured[side]
+        tot_m = vals.sum(axis=(1, 2)) * area         # aligned: the correlation where a plate measured
+        if measured.sum() > 2:
+            r = float(np.corrcoef(tot_m[measured], fz_m[measured])[0, 1])
+        cal, ratio = calibrate(vals, np.where(measured, fz_m, 0.0), area=area, threshold=threshold_n)
+        if np.isfinite(ratio):          # off the plates: the film's own reading, over its gain
+            cal = np.where(measured[:, None, None], cal, vals / ratio)
+        xy = film_coordinates(film.shape, film.pitch)
+        labels = trial_regions(cal)
+        names = name_regions(labels, xy, side=side)
+        table = region_table(cal, labels, names, area=area)
+        el = contact_elements_of(cal, labels, names, xy, area=area)
+        ok = wrenches.measured[side] & (fz_m >= threshold_n) & (cal.sum(axis=(1, 2)) > 0)
+        err = float(np.max(np.abs(cal.sum(axis=(1, 2))[ok] * area - fz_m[ok]) / fz_m[ok])) if ok.any() else np.nan
+        out[side] = FilmResult(side, float(offset), float(r), ratio, table, el, err)
+    return ContactElementsResult(time, out)

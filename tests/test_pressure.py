@@ -1,0 +1,102 @@
+"""Pressure films: conditioning, synchronisation and calibration against the synthetic lab's
+known lag and gain, regions (whole-trial labelling against the plain breadth-first search),
+contact elements, and the real Tekscan file."""
+from __future__ import annotations
+
+import json
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+import gaitlab
+from gaitlab.forceplates import wrenches
+from gaitlab.io.session import read_session
+from gaitlab.io.tekscan import inspect_pressure, read_pressure
+from gaitlab.pressure import (bfs_regions, condition, contact_elements, film_coordinates, name_regions, regions,
+                              trial_regions)
+from gaitlab.signal import filtered_markers
+from gaitlab.synth import LabConfig, write_session
+
+
+@pytest.fixture(scope="module")
+def walk(tmp_path_factory):
+    d = write_session(tmp_path_factory.mktemp("pr"), seed=3, lab=LabConfig(n_walks=1), special_trials=False)
+    spec = [t for t in read_session(d).trials if t.name == "walk01"][0]
+    t = gaitlab.read_trial(spec.file)
+    t = replace(t, pressure={side: read_pressure(p, side=side) for side, p in spec.pressure.items()})
+    return t, json.loads((d / "truth" / "truth.json").read_text())
+
+
+def test_regions_equal_plain_bfs(walk):
+    """The whole-trial labelling (one scipy.ndimage call) gives, frame by frame, exactly the
+    regions — same sensels, same order — of the plain breadth-first search."""
+    t, _ = walk
+    f = t.pressure["left"]
+    v = condition(f.values, f.mask, rate=f.rate)
+    lab, count = regions(v)
+    assert count.max() >= 3
+    for k in range(v.shape[0]):
+        assert np.array_equal(lab[k], bfs_regions(v[k])), k
+    rng = np.random.default_rng(1)                     # and on noise, where regions are many
+    noisy = rng.gamma(0.3, 1e4, (5, 30, 12))
+    lab2, _ = regions(noisy)
+    for k in range(5):
+        assert np.array_equal(lab2[k], bfs_regions(noisy[k]))
+
+
+def test_film_synchronised_calibrated_and_cut(walk):
+    """Default noise: the film's lag within one motion-capture frame of the truth (issue); the
+    median raw/plate ratio within 1 % of the film's gain; calibrated totals equal the foot's
+    plate force to 1e-9 where it stood on a plate (issue); the four true regions found and named;
+    ten contact elements (4 heel, 4 forefoot, 1 hallux, 1 toes) whose forces sum to the film's."""
+    t, meta = walk
+    w = wrenches(t, filtered_markers(t))
+    ce = contact_elements(t, w)
+    truth = meta["films"]["walk01"]
+    assert set(ce.films) == {"left", "right"}
+    for side, f in ce.films.items():
+        print(f"{side}: lag {f.lag:.4f} s (truth {truth['lag_s']}), r {f.sync_r:.4f}, ratio {f.calibration_ratio:.4f} "
+              f"(gain {truth['gain']}), total error {f.total_error:.1e}; regions {[r['name'] for r in f.regions]}")
+        assert abs(f.lag - truth["lag_s"]) < 0.01
+        assert f.sync_r > 0.98
+        assert abs(f.calibration_ratio / truth["gain"] - 1) < 0.01
+        assert f.total_error < 1e-9
+        assert sorted(r["name"] for r in f.regions) == ["forefoot", "hallux", "heel", "toes"]
+        assert sorted(f.elements.region) == sorted(["heel"] * 4 + ["forefoot"] * 4 + ["hallux", "toes"])
+        assert f.elements.force.shape == (len(w.time), 10)
+    rows = {(r["side"], r["metric"]) for r in ce.metrics()}
+    assert ("left", "film_lag") in rows and ("right", "contact_area_heel") in rows
+
+
+def test_region_names_follow_the_synthetic_layout(walk):
+    """Region centroids map onto the synthetic layout's region centres (film → foot transform
+    of the truth) within 1 cm."""
+    t, meta = walk
+    f = t.pressure["left"]
+    v = condition(f.values, f.mask, rate=f.rate)
+    xy = film_coordinates(f.shape, f.pitch)
+    labels = trial_regions(v)
+    names = name_regions(labels, xy, side="left")
+    T = np.array(meta["film_layout"]["left"]["film_to_foot"])
+    for k, name in names.items():
+        load = v.sum(axis=0) * (labels == k)
+        c = (xy * load[..., None]).sum(axis=(0, 1)) / load.sum()
+        foot = T[:2, :2] @ c + T[:2, 2]
+        true = np.array(meta["film_layout"]["left"]["regions"][name])
+        assert np.linalg.norm(foot - true) < 0.01, (name, foot, true)
+
+
+@pytest.mark.shared_data
+def test_real_tekscan_regions(data):
+    """The real F-Scan film: `inspect --json` reports regions with areas and peak pressures.
+    Heel and forefoot show apart in loaded frames (heel strike, push-off); in mid-stance the
+    foot is one connected region (named by its centroid, midfoot); the toes stay joined to the
+    forefoot at 1 % of the maximum in all but a frame (figures in the note)."""
+    info = inspect_pressure(data / "pressure" / "tekscan_FrasP01L.asf")
+    reg = {r["name"]: r for r in info["regions"]}
+    print(info["regions"])
+    assert {"heel", "forefoot"} <= set(reg)
+    for r in reg.values():
+        assert 0 < r["contact_area_m2"] < 0.02 and 0 < r["peak_pressure_pa"] <= info["peak_pressure_pa"]
+    assert reg["heel"]["frames_loaded"] > 10 and reg["forefoot"]["frames_loaded"] > 10
