@@ -399,6 +399,7 @@ class SessionCalibration:
     source: dict = field(default_factory=dict)
     notes: tuple = ()
     axes: dict = field(default_factory=dict)     # joint → (proximal segment, unit axis (3,))
+    film_to_foot: dict = field(default_factory=dict)  # side → gaitlab.pressure.FilmToFoot
 
     def info(self) -> dict:
         return {"references_from_static": self.references is not None,
@@ -407,6 +408,8 @@ class SessionCalibration:
                             for j, (s, c) in self.centres.items()},
                 "axes": {j: {"segment": s, "axis": [round(float(v), 6) for v in a], "trial": self.source.get(j)}
                          for j, (s, a) in self.axes.items()},
+                "film_to_foot": {side: {"transform": np.round(f.transform, 6).tolist(), "residual_m": f.residual,
+                                        "angle_deg": f.angle_deg} for side, f in self.film_to_foot.items()},
                 "notes": list(self.notes)}
 
 

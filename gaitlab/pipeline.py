@@ -310,6 +310,28 @@ def _session_calibration(session: Session, pipe: Pipeline, say):
     if cal.centres:
         say("calibration: " + ", ".join(f"{j} from {cal.source[j]} ({cal.residual[j] * 1e3:.1f} mm)"
                                         for j in sorted(cal.centres)))
+    # the film-to-foot transforms, from a calibration trial standing on floor markers
+    for spec in session.trials:
+        if spec.kind != "calibration" or not spec.pressure:
+            continue
+        try:
+            from .body import cluster_lower_body
+            from .io.tekscan import read_pressure
+            from .pressure import film_calibration
+            from .tracking import track
+            t = read_trial(spec.file, name=spec.name, kind=spec.kind, strict=False, **read_opts)
+            t = replace(t, pressure={side: read_pressure(p, side=side) for side, p in spec.pressure.items()})
+            mk = _filter(t, **opts).markers
+            refs = {k: r for k, r in (cal.references or {}).items() if all(m in mk for m in r)}
+            poses, _ = cluster_lower_body(mk, track(mk, refs) if refs else None, cal)
+            films = film_calibration(t, mk, poses)
+        except Exception as exc:
+            say(f"film calibration: {spec.name} left out ({type(exc).__name__}: {exc})")
+            continue
+        if films:
+            cal = replace(cal, film_to_foot=films)
+            say("film calibration: " + ", ".join(f"{s} residual {f.residual * 1e3:.1f} mm" for s, f in films.items()))
+        break
     return cal
 
 

@@ -28,7 +28,8 @@ import numpy as np
 
 __all__ = ["film_coordinates", "condition", "film_lag", "calibrate", "regions", "bfs_regions",
            "trial_regions", "name_regions", "region_table", "frame_region_table", "contact_elements_of", "ContactElements",
-           "contact_elements", "REGION_FRACTION", "ELEMENTS_PER_REGION"]
+           "contact_elements", "REGION_FRACTION", "ELEMENTS_PER_REGION", "FilmToFoot", "register_2d",
+           "film_spots", "three_point_calibration", "film_calibration"]
 
 #: a region grows over sensels of at least this fraction of the (frame's) maximum
 REGION_FRACTION = 0.01
@@ -334,7 +335,112 @@ def contact_elements_of(values: np.ndarray, labels: np.ndarray, names: dict, xy:
     return ContactElements(P, tuple(reg), F, owner)
 
 
+# ------------------------------------------------------------------ three-point calibration
+
+@dataclass(frozen=True)
+class FilmToFoot:
+    """The film's placement under the foot: foot (x, y) = R (u, v) + t.
+
+    Attributes
+    ----------
+    transform : ndarray (3, 3), planar homogeneous, film (u, v) m → foot frame (x, y) m
+    residual : float, m, RMS distance of the three registered points
+    spots : ndarray (3, 2), m, the spots' centroids in film coordinates
+    plane_z : float, m, the film's plane (the floor under the standing foot) along the foot's z
+    """
+    transform: np.ndarray
+    residual: float
+    spots: np.ndarray
+    plane_z: float = 0.0          # m, the sole's plane in the foot frame (the floor at calibration)
+
+    @property
+    def angle_deg(self) -> float:
+        return float(np.degrees(np.arctan2(self.transform[1, 0], self.transform[0, 0])))
+
+    def apply(self, uv: np.ndarray) -> np.ndarray:
+        """Film points (..., 2) → foot frame (..., 2)."""
+        return uv @ self.transform[:2, :2].T + self.transform[:2, 2]
+
+
+def register_2d(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, float]:
+    """Closed-form least-squares rigid registration in the plane (Kabsch/Söderkvist–Wedin in
+    2D): R, t minimising Σ |R a_i + t − b_i|², as a (3, 3) homogeneous matrix, and the RMS
+    residual (m). ``a``, ``b``: (k, 2), k ≥ 2."""
+    am, bm = a.mean(axis=0), b.mean(axis=0)
+    H = (a - am).T @ (b - bm)
+    U, _, Vt = np.linalg.svd(H)
+    d = np.sign(np.linalg.det(Vt.T @ U.T))
+    R = Vt.T @ np.diag([1.0, d]) @ U.T
+    t = bm - R @ am
+    T = np.eye(3)
+    T[:2, :2], T[:2, 2] = R, t
+    res = float(np.sqrt(np.mean(np.sum((a @ R.T + t - b) ** 2, axis=1))))
+    return T, res
+
+
+def film_spots(values: np.ndarray, xy: np.ndarray, *, n_spots: int = 3, fraction: float = 0.5) -> np.ndarray:
+    """Centroids (n_spots, 2), film coordinates, of the ``n_spots`` strongest pressure spots of a
+    standing film: the regions of its mean frame at ``fraction`` of the maximum (the floor
+    markers under the sole press far above the rest), pressure-weighted."""
+    mean = np.asarray(values, float).mean(axis=0)
+    lab, _ = regions(mean[None], fraction=fraction)
+    lab = lab[0]
+    if lab.max() < n_spots:
+        raise ValueError(f"the calibration film shows {lab.max()} pressure spots, not {n_spots}")
+    out = []
+    for k in range(1, n_spots + 1):
+        w = np.where(lab == k, mean, 0.0)
+        out.append((xy * w[..., None]).sum(axis=(0, 1)) / w.sum())
+    return np.array(out)
+
+
+def three_point_calibration(values: np.ndarray, xy: np.ndarray, floor_foot: np.ndarray) -> FilmToFoot:
+    """The film-to-foot transform from a trial standing on three floor markers (seed 003):
+    the three spots' centroids (:func:`film_spots`) registered to the markers' positions in the
+    foot frame ``floor_foot`` (3, 2) m. The spots are matched to the markers by the ordering
+    with the smallest residual."""
+    from itertools import permutations
+    spots = film_spots(values, xy)
+    best = None
+    for perm in permutations(range(3)):
+        T, res = register_2d(spots[list(perm)], floor_foot)
+        if best is None or res < best[1]:
+            best = (T, res, spots[list(perm)])
+    return FilmToFoot(*best)
+
+
+def film_calibration(trial, markers, poses) -> dict:
+    """side → :class:`FilmToFoot` from a calibration trial: its films, the floor markers
+    ``FLOOR_L1..3`` / ``FLOOR_R1..3`` (lab positions, digitised before the subject stood on
+    them), and the foot frames of ``poses`` (:class:`gaitlab.body.ModelPoses`, the trial's;
+    their median over the trial)."""
+    out = {}
+    for side, film in trial.pressure.items():
+        S, sg = side[0].upper(), "_l" if side == "left" else "_r"
+        names = [f"FLOOR_{S}{k}" for k in (1, 2, 3)]
+        if not all(n in markers for n in names) or "foot" + sg not in poses.rotation:
+            continue
+        pts = np.array([np.nanmedian(markers[n], axis=0) for n in names])
+        R = np.nanmedian(poses.rotation["foot" + sg], axis=0)
+        U, _, Vt = np.linalg.svd(R)                 # the nearest rotation to the median
+        R = U @ Vt
+        o = np.nanmedian(poses.origin["foot" + sg], axis=0)
+        floor_foot = (pts - o) @ R                  # rows: Rᵀ (p − o)
+        xy = film_coordinates(film.shape, film.pitch)
+        v = condition(film.values, film.mask, rate=film.rate, cutoff_hz=None)
+        f = three_point_calibration(v, xy, floor_foot[:, :2])
+        out[side] = FilmToFoot(f.transform, f.residual, f.spots, float(floor_foot[:, 2].mean()))
+    return out
+
+
 # ------------------------------------------------------------------ the stage
+
+class _Times:
+    """The two attributes :func:`gaitlab.forceplates.foot_wrenches` reads of a Markers object."""
+
+    def __init__(self, time):
+        self.time = np.asarray(time)
+        self.rate = 1.0 / float(np.median(np.diff(self.time)))
 
 @dataclass(frozen=True)
 class FilmResult:
@@ -345,6 +451,8 @@ class FilmResult:
     regions: list
     elements: ContactElements
     total_error: float           # max |film total − Fz| / Fz where loaded
+    elements_foot: np.ndarray | None = None   # (k, 2) m, element positions in the foot frame
+    cop_error: float = float("nan")           # m, RMS film COP − plate COP (lab xy)
 
 
 @dataclass(frozen=True)
@@ -359,6 +467,8 @@ class ContactElementsResult:
             rows += [dict(side=side, metric="film_lag", value=f.lag, unit="s"),
                      dict(side=side, metric="film_sync_r", value=f.sync_r, unit="1"),
                      dict(side=side, metric="film_calibration_ratio", value=f.calibration_ratio, unit="1")]
+            if np.isfinite(f.cop_error):
+                rows.append(dict(side=side, metric="film_cop_error_rms", value=f.cop_error, unit="m"))
             for r in f.regions:
                 rows += [dict(side=side, metric=f"contact_area_{r['name']}", value=r["contact_area_m2"], unit="m²"),
                          dict(side=side, metric=f"peak_pressure_{r['name']}", value=r["peak_pressure_pa"], unit="Pa")]
@@ -366,8 +476,11 @@ class ContactElementsResult:
 
     def info(self) -> dict:
         return {side: {"lag_s": f.lag, "sync_r": f.sync_r, "regions": f.regions,
-                       "elements": [dict(region=r, u_m=float(p[0]), v_m=float(p[1]))
-                                    for r, p in zip(f.elements.region, f.elements.positions)]}
+                       "elements": [dict(region=r, u_m=float(p[0]), v_m=float(p[1]),
+                                         **({} if f.elements_foot is None else
+                                            {"foot_x_m": float(f.elements_foot[i, 0]),
+                                             "foot_y_m": float(f.elements_foot[i, 1])}))
+                                    for i, (r, p) in enumerate(zip(f.elements.region, f.elements.positions))]}
                 for side, f in self.films.items()}
 
     def timeseries(self) -> dict:
@@ -380,7 +493,8 @@ class ContactElementsResult:
         return {"contact_elements": cols}
 
 
-def contact_elements(trial, wrenches, *, spatial_sigma: float = 0.5, cutoff_hz: float = 10.0,
+def contact_elements(trial, wrenches, calibration=None, joint_centres=None, *, spatial_sigma: float = 0.5,
+                     cutoff_hz: float = 10.0,
                      noise_floor_pa: float = 1000.0, max_lag_s: float = 0.5,
                      threshold_n: float = 20.0) -> ContactElementsResult:
     """Stage: each foot's film conditioned and resampled to the marker times, synchronised to
@@ -390,7 +504,11 @@ def contact_elements(trial, wrenches, *, spatial_sigma: float = 0.5, cutoff_hz: 
     ``film_lag`` (s) is the capture time of the film clock's zero (positive: the film started
     later); ``film_sync_r`` the correlation of the aligned film total with the plate force over
     the frames the plate measured. The film is then resampled onto the marker frames. Frames where the foot stood on
-    a plate are calibrated to its force; the others are divided by the median film/plate ratio. Feet without a film, or
+    a plate are calibrated to its force; the others are divided by the median film/plate ratio.
+    With the session's film-to-foot transform (``calibration.film_to_foot``, from
+    :func:`film_calibration`) the elements are placed in the foot frame and, with the trial's
+    foot poses (``joint_centres``), the film's COP is compared with the plate's
+    (``film_cop_error_rms``, m, frames where the foot carries over half its peak force). Feet without a film, or
     whose foot never stood on a plate, are skipped (said in ``info``)."""
     time = wrenches.time
     out = {}
@@ -408,16 +526,22 @@ def contact_elements(trial, wrenches, *, spatial_sigma: float = 0.5, cutoff_hz: 
         n = min(len(grid), len(tot))
         # the film's clock starts at the capture's start plus the lag: compare from there
         found, r = film_lag(tot[:n], fz_f[:n], rate=film.rate, max_lag=max_lag_s)
+        t_end = film.start_time + (film.n_frames - 1) / film.rate
         offset = time[0] - film.start_time - found          # capture time = film time + offset
         # resample onto the marker frames: capture time t ↔ film time t − offset
         vals = condition(film.values, film.mask, rate=film.rate, spatial_sigma=spatial_sigma, cutoff_hz=cutoff_hz,
                          noise_floor=noise_floor_pa, new_rate=1.0 / np.median(np.diff(time)), t0=film.start_time,
                          new_t0=time[0] - offset, n_out=len(time))
         measured = wrenches.measured[side]
+        # calibrate to the plate's own (unfiltered) force: the film is filtered on its own
+        from .forceplates import foot_wrenches
+        fz_raw = foot_wrenches(trial.force_plates, _Times(time), cutoff_hz=None,
+                               contacts=wrenches.contacts).force[side][:, 2]
+        covered = (time >= film.start_time + offset) & (time <= t_end + offset)
         tot_m = vals.sum(axis=(1, 2)) * area         # aligned: the correlation where a plate measured
-        if measured.sum() > 2:
-            r = float(np.corrcoef(tot_m[measured], fz_m[measured])[0, 1])
-        cal, ratio = calibrate(vals, np.where(measured, fz_m, 0.0), area=area, threshold=threshold_n)
+        if (measured & covered).sum() > 2:
+            r = float(np.corrcoef(tot_m[measured & covered], fz_raw[measured & covered])[0, 1])
+        cal, ratio = calibrate(vals, np.where(measured, fz_raw, 0.0), area=area, threshold=threshold_n)
         if np.isfinite(ratio):          # off the plates: the film's own reading, over its gain
             cal = np.where(measured[:, None, None], cal, vals / ratio)
         xy = film_coordinates(film.shape, film.pitch)
@@ -425,7 +549,25 @@ def contact_elements(trial, wrenches, *, spatial_sigma: float = 0.5, cutoff_hz: 
         names = name_regions(labels, xy, side=side)
         table = region_table(cal, labels, names, area=area)
         el = contact_elements_of(cal, labels, names, xy, area=area)
-        ok = wrenches.measured[side] & (fz_m >= threshold_n) & (cal.sum(axis=(1, 2)) > 0)
-        err = float(np.max(np.abs(cal.sum(axis=(1, 2))[ok] * area - fz_m[ok]) / fz_m[ok])) if ok.any() else np.nan
-        out[side] = FilmResult(side, float(offset), float(r), ratio, table, el, err)
+        el = ContactElements(el.positions, el.region, np.where(covered[:, None], el.force, np.nan), el.sensel_element)
+        ok = measured & covered & (fz_raw >= threshold_n) & (cal.sum(axis=(1, 2)) > 0)
+        err = float(np.max(np.abs(cal.sum(axis=(1, 2))[ok] * area - fz_raw[ok]) / fz_raw[ok])) if ok.any() else np.nan
+        f2f = (calibration.film_to_foot.get(side) if calibration is not None
+               and getattr(calibration, "film_to_foot", None) else None)
+        foot_xy, cop_err = None, np.nan
+        if f2f is not None:
+            foot_xy = f2f.apply(el.positions)
+            sg = "_l" if side == "left" else "_r"
+            P = joint_centres.poses if joint_centres is not None else None
+            if P is not None and "foot" + sg in P.rotation:
+                tot = cal.sum(axis=(1, 2))
+                with np.errstate(invalid="ignore", divide="ignore"):
+                    uv = (cal[..., None] * xy).sum(axis=(1, 2)) / tot[:, None]
+                local = np.column_stack([f2f.apply(uv), np.full(len(uv), f2f.plane_z)])
+                lab = P.origin["foot" + sg] + np.einsum("nij,nj->ni", P.rotation["foot" + sg], local)
+                heavy = measured & (fz_m > 0.5 * np.nanmax(fz_m)) & (tot > 0)
+                if heavy.any():
+                    d = lab[heavy, :2] - wrenches.cop[side][heavy, :2]
+                    cop_err = float(np.sqrt(np.nanmean(np.sum(d ** 2, axis=1))))
+        out[side] = FilmResult(side, float(offset), float(r), ratio, table, el, err, foot_xy, cop_err)
     return ContactElementsResult(time, out)

@@ -20,8 +20,13 @@ from gaitlab.synth import LabConfig, write_session
 
 
 @pytest.fixture(scope="module")
-def walk(tmp_path_factory):
-    d = write_session(tmp_path_factory.mktemp("pr"), seed=3, lab=LabConfig(n_walks=1), special_trials=False)
+def folder(tmp_path_factory):
+    return write_session(tmp_path_factory.mktemp("pr"), seed=3, lab=LabConfig(n_walks=1), special_trials=False)
+
+
+@pytest.fixture(scope="module")
+def walk(folder):
+    d = folder
     spec = [t for t in read_session(d).trials if t.name == "walk01"][0]
     t = gaitlab.read_trial(spec.file)
     t = replace(t, pressure={side: read_pressure(p, side=side) for side, p in spec.pressure.items()})
@@ -45,11 +50,12 @@ def test_regions_equal_plain_bfs(walk):
         assert np.array_equal(lab2[k], bfs_regions(noisy[k]))
 
 
-def test_film_synchronised_calibrated_and_cut(walk):
+def test_film_synchronised_calibrated_and_cut(walk, folder):
     """Default noise: the film's lag within one motion-capture frame of the truth (issue); the
     median raw/plate ratio within 1 % of the film's gain; calibrated totals equal the foot's
     plate force to 1e-9 where it stood on a plate (issue); the four true regions found and named;
-    ten contact elements (4 heel, 4 forefoot, 1 hallux, 1 toes) whose forces sum to the film's."""
+    ten contact elements (4 heel, 4 forefoot, 1 hallux, 1 toes); the vertical force rebuilt from
+    them within 5 % body weight RMS of the truth over the whole walk (issue)."""
     t, meta = walk
     w = wrenches(t, filtered_markers(t))
     ce = contact_elements(t, w)
@@ -67,6 +73,18 @@ def test_film_synchronised_calibrated_and_cut(walk):
         assert f.elements.force.shape == (len(w.time), 10)
     rows = {(r["side"], r["metric"]) for r in ce.metrics()}
     assert ("left", "film_lag") in rows and ("right", "contact_area_heel") in rows
+    # the vertical force rebuilt from the elements over the whole walk, steps off the plates
+    # included (there the film's reading over its median gain), against the exact foot force
+    z = np.load(folder / "truth" / "walk01.npz")
+    bw = meta["subject"]["mass_kg"] * 9.81
+    for side, f in ce.films.items():
+        true = np.nan_to_num(z[f"foot_force_{side}"][:, 2])
+        est = f.elements.force.sum(axis=1)
+        covered = np.isfinite(est)                        # the film starts 0.137 s late
+        assert covered.mean() > 0.9
+        rms = np.sqrt(np.mean((est[covered] - true[covered]) ** 2)) / bw
+        print(f"{side}: element-sum Fz RMS error {100 * rms:.2f} % BW")
+        assert rms < 0.05
 
 
 def test_region_names_follow_the_synthetic_layout(walk):
@@ -100,3 +118,36 @@ def test_real_tekscan_regions(data):
     for r in reg.values():
         assert 0 < r["contact_area_m2"] < 0.02 and 0 < r["peak_pressure_pa"] <= info["peak_pressure_pa"]
     assert reg["heel"]["frames_loaded"] > 10 and reg["forefoot"]["frames_loaded"] > 10
+
+
+def test_register_2d_recovers_a_known_placement():
+    """Closed-form planar registration: exact for noise-free points, proper rotation."""
+    from gaitlab.pressure import register_2d
+    a = np.array([[0.03, 0.0], [0.17, 0.025], [0.17, -0.025]])
+    th = np.radians(-4.0)
+    R = np.array([[np.cos(th), -np.sin(th)], [np.sin(th), np.cos(th)]])
+    T, res = register_2d(a, a @ R.T + [0.01, -0.004])
+    assert np.allclose(T[:2, :2], R, atol=1e-12) and np.allclose(T[:2, 2], [0.01, -0.004], atol=1e-12) and res < 1e-12
+
+
+def test_three_point_calibration_and_film_cop(folder, tmp_path):
+    """The pipeline's session calibration registers the calibration films' three spots to the
+    floor markers: the film-to-foot transform within 2 mm (over the insole) and 1° of the truth
+    at default marker noise (issue); in the walks, the film's COP, carried through that
+    transform and the tracked foot, follows the plate's COP (RMS under 1 cm)."""
+    import csv
+    from gaitlab.pipeline import run
+    run(folder, tmp_path / "out")
+    [manifest] = list((tmp_path / "out").rglob("manifest.json"))
+    cal = json.loads(manifest.read_text())["calibration"]["film_to_foot"]
+    truth = json.loads((folder / "truth" / "truth.json").read_text())["film_layout"]
+    uv = np.array([[0.02, 0.0], [0.15, 0.03], [0.28, -0.03], [0.28, 0.03]])     # over the insole
+    for side in ("left", "right"):
+        T, Tt = np.array(cal[side]["transform"]), np.array(truth[side]["film_to_foot"])
+        d = (uv @ T[:2, :2].T + T[:2, 2]) - (uv @ Tt[:2, :2].T + Tt[:2, 2])
+        ang = np.degrees(np.arctan2(T[1, 0], T[0, 0]) - np.arctan2(Tt[1, 0], Tt[0, 0]))
+        print(f"{side}: residual {cal[side]['residual_m'] * 1e3:.2f} mm, point errors "
+              f"{np.round(1e3 * np.linalg.norm(d, axis=1), 2)} mm, angle {ang:+.3f} deg")
+        assert np.linalg.norm(d, axis=1).max() < 0.002 and abs(ang) < 1.0
+    rows = [r for r in csv.DictReader(open(manifest.parent / "metrics.csv")) if r["metric"] == "film_cop_error_rms"]
+    assert len(rows) == 2 and all(float(r["value"]) < 0.01 for r in rows)

@@ -62,8 +62,8 @@ def test_pipeline_strict_keys():
         load_pipeline(text='stages = ["data_quality"]\n[run]\non_error = "ignore"\n')
     with pytest.raises(ConfigError, match="did you mean 'plate_threshold'"):
         load_pipeline(text='stages = ["data_quality"]\n[read]\nplate_treshold = 10.0\n')
-    assert load_pipeline().stages == ("data_quality", "filtered_markers", "wrenches", "contact_elements", "gait_events",
-                                      "segment_poses", "joint_centres", "joint_angles", "joint_loads",
+    assert load_pipeline().stages == ("data_quality", "filtered_markers", "wrenches", "gait_events",
+                                      "segment_poses", "joint_centres", "contact_elements", "joint_angles", "joint_loads",
                                       "balance_metrics")
 
 

@@ -312,8 +312,15 @@ def write_session(folder: str | os.PathLike, *, seed: int = 0, treadmill: bool =
     z_stand = standing_height(geo)
     films_truth = {}
 
-    def write_trial(name, kind, kin, times, analog, plates, events, truth_arrays, films=None, gaps=False):
+    def write_trial(name, kind, kin, times, analog, plates, events, truth_arrays, films=None, gaps=False,
+                    fixed=None):
         labels, clean, noisy, gap_mask = _markers(kin, mset, rng, lab, gaps=gaps)
+        if fixed:                      # markers fixed in the lab (the floor markers), with noise
+            pts = np.array(list(fixed.values()))
+            labels = labels + tuple(fixed)
+            clean = np.concatenate([clean, np.broadcast_to(pts, (len(times),) + pts.shape)], axis=1)
+            noisy = np.concatenate([noisy, pts + rng.normal(0, lab.marker_noise, (len(times),) + pts.shape)], axis=1)
+            gap_mask = np.concatenate([gap_mask, np.zeros((len(times), len(pts)), bool)], axis=1)
         trial = Trial(markers=Markers(labels, noisy, lab.point_rate, 1), analogs=analog,
                       force_plates=tuple(plates), events=events, subject=subject, name=name, kind=kind)
         write_c3d(trial, folder / f"{name}.c3d")
@@ -383,7 +390,10 @@ def write_session(folder: str | os.PathLike, *, seed: int = 0, treadmill: bool =
                   "origin": np.stack([kin.origin[s].v for s in SEGMENTS], 1), "com": dyn.com.v,
                   "H": dyn.H, "grf": dyn_a.F, **plates_arrays(ptruth)}
         films = films_fn(kin_a, dyn_a) if films_fn else None
-        write_trial(name, kind, kin, times, analog, plates, Events(), arrays, films=films)
+        # the three floor markers under each foot (digitised before the subject stood on them)
+        fixed = {f"FLOOR_{side[0].upper()}{k + 1}": pt for side, pts in floor_markers.items()
+                 for k, pt in enumerate(pts)} if films_fn else None
+        write_trial(name, kind, kin, times, analog, plates, Events(), arrays, films=films, fixed=fixed)
         plate_metrics(name, ptruth)
 
     standing("static", "static", 3.0)
