@@ -85,7 +85,34 @@ def _run(args) -> int:
         failed += len(r.failed)
         if r.trials or r.skipped:
             print(r.out)
+            if not args.no_report and (r.out / "manifest.json").exists():
+                _reports(r.out, args.norms)
     return EXIT_FAILED if failed else EXIT_OK
+
+
+def _reports(out: Path, norms) -> dict:
+    """Build a session's reports; a failure is reported, not fatal (the results stay)."""
+    import time
+    from .report import build_report
+    t0 = time.perf_counter()
+    try:
+        written = build_report(out, norms=norms)
+    except Exception as exc:  # the results on disk are intact; say why the report is missing
+        print(f"gaitlab: report of {out} not built: {type(exc).__name__}: {exc}", file=sys.stderr)
+        return {}
+    print(f"report: {written['html']} and {written['pdf']} ({time.perf_counter() - t0:.1f} s)", file=sys.stderr)
+    return written
+
+
+def _report(args) -> int:
+    out = Path(args.folder)
+    if not (out / "manifest.json").exists():
+        print(f"gaitlab: error: {out} has no manifest.json (run the pipeline first)", file=sys.stderr)
+        return EXIT_INPUT
+    written = _reports(out, args.norms)
+    for p in written.values():
+        print(p)
+    return EXIT_OK if written else EXIT_FAILED
 
 
 def _synth(args) -> int:
@@ -117,11 +144,17 @@ def _demo(args) -> int:
         say(f"demo: also the real file {real} (body mass 75 kg assumed: the file stores none)")
         results += run(real, out / "results", mass=75.0, height=1.75, force=True, progress=say)
     failed = sum(len(r.failed) for r in results)
+    norms = Path(shared) / "norms" / "Schwartz2008.json" if shared else None
+    written = []
     for r in results:
         print(f"demo: results in {r.out} (manifest.json, metrics.csv, cycles.csv)")
+        written.append(_reports(r.out, norms if norms is not None and norms.exists() else None))
     print(f"demo: summary of all sessions in {out / 'results' / 'summary.csv'}")
-    print("demo: HTML/PDF reports are not built yet (they come with the report issue)")
-    return EXIT_FAILED if failed else EXIT_OK
+    for w in written:
+        for kind in ("html", "pdf"):
+            if kind in w:
+                print(f"demo: {kind.upper()} report: {w[kind]}")
+    return EXIT_FAILED if failed or not all(written) else EXIT_OK
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -139,7 +172,13 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--mass", type=float, help="body mass in kg, where the files lack it")
     s.add_argument("--height", type=float, help="height in m, where the files lack it")
     s.add_argument("--force", action="store_true", help="recompute even if the outputs are up to date")
+    s.add_argument("--no-report", action="store_true", help="do not write report.html and report.pdf")
+    s.add_argument("--norms", help="normative curves (JSON, Schwartz et al. 2008 layout) for the report")
     s.set_defaults(func=_run)
+    s = sub.add_parser("report", help="(re)build report.html and report.pdf of a session's results")
+    s.add_argument("folder", help="OUT/<subject>/<session>")
+    s.add_argument("--norms", help="normative curves (JSON, Schwartz et al. 2008 layout)")
+    s.set_defaults(func=_report)
     s = sub.add_parser("synth", help="write a synthetic session with its known answers (truth/)")
     s.add_argument("--out", required=True)
     s.add_argument("--seed", type=int, default=0)

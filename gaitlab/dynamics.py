@@ -443,7 +443,9 @@ def joint_loads(trial, filtered_markers, joint_centres, wrenches, gait_events, *
     time = mk.time
     moments, powers, forces, valid = {}, {}, {}, {}
     for side, sg in (("left", "_l"), ("right", "_r")):
-        valid[side] = wrenches.measured[side] | ~stance_mask(events, side, time)
+        has_events = len(events.of("foot_strike", side)) + len(events.of("foot_off", side)) > 0
+        # a foot's load is known on a plate, or in swing; without events, only on a plate
+        valid[side] = wrenches.measured[side] | (~stance_mask(events, side, time) if has_events else False)
         for joint, prox, dist in LEG_JOINTS:
             p, d = (prox if prox == "pelvis" else prox + sg), dist + sg
             if d not in loads.proximal or p not in states:

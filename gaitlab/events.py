@@ -161,8 +161,10 @@ class GaitEvents:
         rows = list(self.spatiotemporal)
         if self.c3d_difference_rms is not None:
             rows.append(dict(metric="event_c3d_difference_rms", value=self.c3d_difference_rms, unit="s"))
+        # contacts cut by the record's ends are unusable but no fault of the data: not counted
         rows.append(dict(metric="plate_contacts_flagged", unit="count",
-                         value=float(sum(c["flagged"] for c in self.contacts))))
+                         value=float(sum(c["flagged"] and np.isfinite(c["strike"]) and np.isfinite(c["off"])
+                                         for c in self.contacts))))
         return rows
 
     def info(self) -> dict:

@@ -1,0 +1,213 @@
+"""The Report container: sections of paragraphs, tables and figures → HTML and PDF."""
+from __future__ import annotations
+
+import base64
+import html
+import io
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+
+__all__ = ["Report"]
+
+_CSS = """
+body{font-family:-apple-system,Segoe UI,Helvetica,Arial,sans-serif;margin:0 auto;max-width:1100px;
+padding:12px;color:#222;line-height:1.4}
+h1{font-size:1.5em;margin:.3em 0}h2{font-size:1.2em;border-bottom:2px solid #ccd;margin-top:1.6em}
+nav a{margin-right:.8em;white-space:nowrap}
+.tbl{overflow-x:auto}table{border-collapse:collapse;margin:.5em 0;font-size:.9em}
+th,td{border:1px solid #ccd;padding:3px 6px;text-align:left;vertical-align:top}th{background:#eef}
+td.num{text-align:right;font-variant-numeric:tabular-nums}
+.ok{color:#176b2c;font-weight:bold}.check{color:#a15c00;font-weight:bold}.bad{color:#b00020;font-weight:bold}
+figure{margin:.6em 0}figure img{max-width:100%;height:auto}figcaption{font-size:.85em;color:#555}
+p.note{font-size:.9em;color:#444}
+@media print{nav{display:none}h2{page-break-before:auto}figure{page-break-inside:avoid}}
+"""
+
+
+@dataclass
+class _Item:
+    kind: str            # "text" | "table" | "figure"
+    payload: object
+    caption: str = ""
+
+
+@dataclass
+class _Section:
+    title: str
+    items: list = field(default_factory=list)
+
+
+def _cell(v) -> tuple[str, bool]:
+    if isinstance(v, float):
+        if v != v:
+            return "–", True
+        a = abs(v)
+        s = f"{v:.3g}" if (a >= 1e4 or (a < 1e-2 and a != 0)) else f"{v:.3f}".rstrip("0").rstrip(".")
+        return s, True
+    if isinstance(v, int) and not isinstance(v, bool):
+        return str(v), True
+    return str(v), False
+
+
+class Report:
+    """A subject report.
+
+    Examples
+    --------
+    >>> rep = Report("Gait report")                      # doctest: +SKIP
+    >>> rep.add_text("Subject", "Mass 70 kg")            # doctest: +SKIP
+    >>> rep.add_table("Subject", ["key", "value"], [["id", "S01"]])   # doctest: +SKIP
+    >>> rep.add_figure("Kinematics", fig, "Joint angles")            # doctest: +SKIP
+    >>> rep.save_html("report.html"); rep.save_pdf("report.pdf")     # doctest: +SKIP
+    """
+
+    def __init__(self, title: str):
+        self.title = title
+        self.sections: list[_Section] = []
+
+    def _section(self, title: str) -> _Section:
+        for s in self.sections:
+            if s.title == title:
+                return s
+        s = _Section(title)
+        self.sections.append(s)
+        return s
+
+    def add_text(self, section: str, text: str, *, verdict: str | None = None) -> None:
+        """A paragraph (plain text, escaped on output); ``verdict`` ok/check/bad is shown in colour."""
+        self._section(section).items.append(_Item("text", (text, verdict)))
+
+    def add_table(self, section: str, columns: list[str], rows: list[list], caption: str = "") -> None:
+        """A table; cells are formatted (floats to 3 decimals/significant digits) and escaped."""
+        self._section(section).items.append(_Item("table", (list(columns), [list(r) for r in rows]), caption))
+
+    def add_figure(self, section: str, fig, caption: str = "") -> None:
+        """A matplotlib figure (kept for the PDF as vectors, embedded as PNG in the HTML)."""
+        self._section(section).items.append(_Item("figure", fig, caption))
+
+    # ------------------------------------------------------------------ HTML
+
+    def to_html(self) -> str:
+        e = html.escape
+        parts = ["<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'>",
+                 "<meta name='viewport' content='width=device-width, initial-scale=1'>",
+                 f"<title>{e(self.title)}</title><style>{_CSS}</style></head><body>",
+                 f"<h1>{e(self.title)}</h1><nav>"]
+        parts += [f"<a href='#s{i}'>{e(s.title)}</a>" for i, s in enumerate(self.sections)]
+        parts.append("</nav>")
+        for i, s in enumerate(self.sections):
+            parts.append(f"<h2 id='s{i}'>{e(s.title)}</h2>")
+            for it in s.items:
+                if it.kind == "text":
+                    text, verdict = it.payload
+                    tag = f"<span class='{verdict}'>{e(verdict)}</span> " if verdict else ""
+                    parts.append(f"<p class='note'>{tag}{e(text)}</p>")
+                elif it.kind == "table":
+                    cols, rows = it.payload
+                    parts.append("<div class='tbl'><table><tr>" + "".join(f"<th>{e(str(c))}</th>" for c in cols) + "</tr>")
+                    for r in rows:
+                        cells = []
+                        for v in r:
+                            s_, num = _cell(v)
+                            cls = " class='num'" if num else (f" class='{s_}'" if s_ in ("ok", "check", "bad") else "")
+                            cells.append(f"<td{cls}>{e(s_)}</td>")
+                        parts.append("<tr>" + "".join(cells) + "</tr>")
+                    parts.append("</table></div>")
+                    if it.caption:
+                        parts.append(f"<p class='note'>{e(it.caption)}</p>")
+                else:
+                    buf = io.BytesIO()
+                    it.payload.savefig(buf, format="png", dpi=90)
+                    data = base64.b64encode(buf.getvalue()).decode("ascii")
+                    parts.append(f"<figure><img alt='{e(it.caption)}' src='data:image/png;base64,{data}'>"
+                                 f"<figcaption>{e(it.caption)}</figcaption></figure>")
+        parts.append("</body></html>")
+        return "\n".join(parts)
+
+    def save_html(self, path: str | os.PathLike) -> Path:
+        path = Path(path)
+        tmp = path.with_name(path.name + ".tmp")
+        tmp.write_text(self.to_html(), encoding="utf-8")
+        os.replace(tmp, path)
+        return path
+
+    # ------------------------------------------------------------------ PDF
+
+    def save_pdf(self, path: str | os.PathLike) -> Path:
+        """A4 pages: the title, then per section its text and tables (as text, selectable) and
+        its figures (vector), written with matplotlib's PDF backend (TrueType fonts embedded)."""
+        import matplotlib
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+        from matplotlib.backends.backend_pdf import PdfPages
+        path = Path(path)
+        tmp = path.with_name(path.name + ".tmp")
+        W, H = 8.27, 11.69
+        with matplotlib.rc_context({"pdf.fonttype": 42}), PdfPages(tmp) as pdf:
+            page = {"fig": None, "y": 0.0}
+
+            def new_page():
+                if page["fig"] is not None:
+                    pdf.savefig(page["fig"])
+                    plt.close(page["fig"])
+                page["fig"] = plt.figure(figsize=(W, H))
+                page["y"] = 0.95
+
+            def line(text, *, size=8.5, weight="normal", family="sans-serif", color="#222"):
+                if page["fig"] is None or page["y"] < 0.05:
+                    new_page()
+                page["fig"].text(0.06, page["y"], text, fontsize=size, weight=weight, family=family,
+                                 color=color, va="top")
+                page["y"] -= (size + 3.5) / 72 / H
+
+            new_page()
+            line(self.title, size=16, weight="bold")
+            for s in self.sections:
+                heading = {"due": True}
+
+                def head(s=s, heading=heading):     # written with the section's first text or table
+                    if heading["due"]:
+                        if page["fig"] is None or page["y"] < 0.15:
+                            new_page()
+                        page["y"] -= 0.01
+                        line(s.title, size=12, weight="bold")
+                        heading["due"] = False
+                for it in s.items:
+                    if it.kind != "figure":
+                        head()
+                    if it.kind == "text":
+                        text, verdict = it.payload
+                        for chunk in _wrap((f"[{verdict}] " if verdict else "") + text, 110):
+                            line(chunk)
+                    elif it.kind == "table":
+                        cols, rows = it.payload
+                        cells = [[_cell(v)[0] for v in r] for r in rows]
+                        width = [min(28, max([len(str(c))] + [len(r[k]) for r in cells if k < len(r)]))
+                                 for k, c in enumerate(cols)]
+                        fmt = lambda vals: "  ".join(str(v)[:w].ljust(w) for v, w in zip(vals, width))  # noqa: E731
+                        line(fmt(cols), family="monospace", size=7, weight="bold")
+                        for r in cells:
+                            line(fmt(r), family="monospace", size=7)
+                        if it.caption:
+                            for chunk in _wrap(it.caption, 120):
+                                line(chunk, size=7.5, color="#555")
+                    else:
+                        if page["fig"] is not None:
+                            pdf.savefig(page["fig"])
+                            plt.close(page["fig"])
+                            page["fig"] = None
+                        fig = it.payload
+                        fig.suptitle("\n".join(_wrap(f"{s.title}: {it.caption}", 100)), fontsize=8.5,
+                                     x=0.02, ha="left", y=0.995, va="top")
+                        pdf.savefig(fig)
+            if page["fig"] is not None:
+                pdf.savefig(page["fig"])
+                plt.close(page["fig"])
+        os.replace(tmp, path)
+        return path
+
+
+def _wrap(text: str, width: int) -> list[str]:
+    import textwrap
+    return textwrap.wrap(text, width) or [""]
