@@ -42,6 +42,7 @@ from . import __version__
 from .errors import ConfigError, GaitlabError, InputError, SessionError, StageError
 from .io.session import Session, read_session, safe_name, session_from_file
 from .balance import balance_metrics
+from .contact import contact_model
 from .dynamics import joint_loads
 from .events import gait_events
 from .forceplates import wrenches
@@ -65,6 +66,7 @@ STAGES: dict[str, Callable] = {
     "joint_centres": joint_centres,
     "joint_angles": joint_angles,
     "joint_loads": joint_loads,
+    "contact_model": contact_model,
     "balance_metrics": balance_metrics,
 }
 

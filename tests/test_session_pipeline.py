@@ -64,7 +64,7 @@ def test_pipeline_strict_keys():
         load_pipeline(text='stages = ["data_quality"]\n[read]\nplate_treshold = 10.0\n')
     assert load_pipeline().stages == ("data_quality", "filtered_markers", "wrenches", "gait_events",
                                       "segment_poses", "joint_centres", "contact_elements", "joint_angles", "joint_loads",
-                                      "balance_metrics")
+                                      "contact_model", "balance_metrics")
 
 
 def _rows(path):
@@ -110,7 +110,7 @@ def test_failed_stage_keeps_earlier_metrics(session, tmp_path):
     [r] = run(session, tmp_path / "out")
     o = r.trials[0]
     assert o.status == "failed" and "no body model fits these markers" in o.error
-    assert "stage 'segment_poses' failed" in o.error and o.skipped == ["joint_centres", "joint_angles", "joint_loads"]
+    assert "stage 'segment_poses' failed" in o.error and o.skipped == ["joint_centres", "joint_angles", "joint_loads", "contact_model"]
     assert any(m["metric"] == "trial_duration" for m in o.metrics)
 
 
