@@ -168,16 +168,44 @@ def bench_film_elements(tmp: Path) -> dict:
             "seconds": round(_median_time(run, repeats=3), 3)}
 
 
-def main() -> None:
+def bench_report(tmp: Path) -> dict:
+    """Building report.html and report.pdf of the default synthetic session (12 trials) from its
+    results on disk, as `gaitlab report` does."""
+    from gaitlab.pipeline import load_pipeline, run_session
+    from gaitlab.io.session import read_session
+    from gaitlab.report import build_report
+    from gaitlab.synth import write_session
+    folder = write_session(tmp / "rep", seed=0)
+    res = run_session(read_session(folder), tmp / "rep_out", pipeline=load_pipeline())
+    both = _median_time(lambda: build_report(res.out), repeats=3)
+    html = _median_time(lambda: build_report(res.out, pdf=False), repeats=3)
+    return {"case": "report of the default synthetic session (12 trials), HTML + PDF",
+            "trials": len(res.trials), "html_and_pdf_s": round(both, 2), "html_only_s": round(html, 2)}
+
+
+CASES = {"read": bench_read, "inspect": bench_inspect, "pressure": bench_pressure, "synth": bench_synth,
+         "tracking": bench_tracking, "kinetics": bench_kinetics, "film_elements": bench_film_elements,
+         "report": bench_report}
+
+
+def main(argv=None) -> None:
+    """``python benchmarks/run.py [CASE ...]``: all cases, or those named; a partial run updates
+    only its cases in results/latest.json."""
+    names = list(argv if argv is not None else sys.argv[1:]) or list(CASES)
+    unknown = [n for n in names if n not in CASES]
+    if unknown:
+        raise SystemExit(f"unknown case(s) {unknown}; cases: {', '.join(CASES)}")
+    out = HERE / "results" / "latest.json"     # foundation.json: the figures of the first issue
     with tempfile.TemporaryDirectory() as d:
         tmp = Path(d)
-        results = {"machine": {"cpus": os.cpu_count(), "python": platform.python_version(),
-                               "platform": platform.platform()},
-                   "when": time.strftime("%Y-%m-%dT%H:%M:%S"),
-                   "cases": [bench_read(tmp), bench_inspect(tmp), bench_pressure(tmp), bench_synth(tmp),
-                             bench_tracking(tmp), bench_kinetics(tmp),
-                             bench_film_elements(tmp)]}
-    out = HERE / "results" / "latest.json"     # foundation.json: the figures of the first issue
+        cases = [CASES[n](tmp) for n in names]
+    results = {"machine": {"cpus": os.cpu_count(), "python": platform.python_version(),
+                           "platform": platform.platform()},
+               "when": time.strftime("%Y-%m-%dT%H:%M:%S"), "cases": cases}
+    if len(names) < len(CASES) and out.exists():
+        old = json.loads(out.read_text())
+        mine = {c["case"] for c in cases}
+        results["cases"] = [c for c in old.get("cases", []) if c["case"] not in mine] + cases
     out.write_text(json.dumps(results, indent=2) + "\n")
     print(json.dumps(results, indent=2))
 

@@ -16,7 +16,7 @@ from .dynamics import GRAVITY
 
 __all__ = ["angular_momentum", "AngularMomentum", "normalise_momentum", "momentum_balance",
            "rcof", "rcof_peaks", "extrapolated_com", "placement_limit_sagittal",
-           "placement_limit_frontal", "recovery_cycles", "slip_measures", "rolling_radius",
+           "placement_limit_frontal", "recovery_cycles", "slip_measures", "slip_phases", "phase_runs", "SLIP_PHASES", "rolling_radius",
            "quasi_stiffness", "cycle_regions", "Balance", "balance_metrics"]
 
 G = -GRAVITY[2]
@@ -251,6 +251,28 @@ def slip_measures(heel: np.ndarray, time: np.ndarray, strike: float, off: float,
     return {"onset": float(t[i0]), "end": float(t[i1]), "distance": dist, "peak_velocity": float(v[ipk])}
 
 
+#: slip phases (seed 000, Fig. 2): S1 single stance, S2 double stance, S3 single-stance slip,
+#: S4 double-stance slip (one or both feet slipping); 0: no foot on the ground
+SLIP_PHASES = {0: "none", 1: "S1", 2: "S2", 3: "S3", 4: "S4"}
+
+
+def slip_phases(contact: dict, slipping: dict) -> np.ndarray:
+    """The phase of every frame (n,) int, 0–4 as :data:`SLIP_PHASES`, from each foot's contact
+    (side → (n,) bool) and whether it slides (side → (n,) bool, only meaningful in contact)."""
+    feet = np.sum([contact[s] for s in contact], axis=0)
+    slide = np.any([contact[s] & slipping[s] for s in contact], axis=0)
+    return np.select([feet == 1, feet >= 2], [np.where(slide, 3, 1), np.where(slide, 4, 2)], 0)
+
+
+def phase_runs(time: np.ndarray, phase: np.ndarray) -> list[tuple[str, float, float]]:
+    """Runs of one phase: [(name, start s, end s), ...] in time order."""
+    if not len(phase):
+        return []
+    cut = np.flatnonzero(np.diff(phase)) + 1
+    starts, ends = np.r_[0, cut], np.r_[cut, len(phase)]
+    return [(SLIP_PHASES[int(phase[a])], float(time[a]), float(time[b - 1])) for a, b in zip(starts, ends)]
+
+
 def rolling_radius(points: np.ndarray) -> tuple[float, float]:
     """Least-squares circle (Kåsa fit) through 2D points (k, 2) m: (radius m, RMS residual m)."""
     p = points[np.isfinite(points).all(axis=1)]
@@ -293,6 +315,7 @@ class Balance:
     curves: list
     series: dict
     notes: dict = field(default_factory=dict)
+    steps: list = field(default_factory=list)      # one dict per foot placement (see placements)
 
     def metrics(self) -> list[dict]:
         return list(self.rows)
@@ -301,7 +324,10 @@ class Balance:
         return list(self.curves)
 
     def timeseries(self) -> dict:
-        return {"balance": self.series} if self.series else {}
+        out = {"balance": self.series} if self.series else {}
+        if self.steps:
+            out["placements"] = {k: np.array([s[k] for s in self.steps]) for k in self.steps[0]}
+        return out
 
     def info(self) -> dict:
         return dict(self.notes)
@@ -375,6 +401,16 @@ def balance_metrics(trial, filtered_markers, wrenches, gait_events, joint_loads=
         notes["wbam_normalised_by"] = how
         for k, plane in enumerate(("frontal", "sagittal", "transverse")):
             series[f"wbam_{plane}"] = Hn[:, k]
+        for k, ax in enumerate("xyz"):
+            series[f"com_{ax}_m"] = com[:, k]
+        # the net COP of both feet, where every loaded foot was measured
+        fz = {s: ground[s][0][:, 2] for s in ("left", "right")}
+        ok = np.all([wrenches.measured[s] | (fz[s] <= 0) for s in fz], axis=0) & ((fz["left"] + fz["right"]) > 0)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            net = sum(np.nan_to_num(ground[s][2][:, :2]) * np.clip(fz[s], 0, None)[:, None] for s in fz) \
+                / (np.clip(fz["left"], 0, None) + np.clip(fz["right"], 0, None))[:, None]
+        net[~ok] = np.nan
+        series["cop_x_m"], series["cop_y_m"] = net[:, 0], net[:, 1]
         dH, tau = momentum_balance(am.H, com, ground, rate=rate)
         if valid.any():
             rows.append(dict(metric="momentum_balance_rms", unit="N·m/kg",
@@ -400,6 +436,8 @@ def balance_metrics(trial, filtered_markers, wrenches, gait_events, joint_loads=
         if r["metric"] == "stride_length":
             stride_by_side.setdefault(r["side"], []).append(r["value"])
     n_risk = 0
+    steps = []
+    slipping = {s: np.zeros(len(time), bool) for s in ("left", "right")}
     for side in ("left", "right"):
         S = side[0].upper()
         fs, fo = ev.of("foot_strike", side), ev.of("foot_off", side)
@@ -440,6 +478,7 @@ def balance_metrics(trial, filtered_markers, wrenches, gait_events, joint_loads=
             if heel is not None:
                 sl = slip_measures(_at(mk.time, heel, time), time, t0, off)
                 if sl is not None:
+                    slipping[side] |= (time >= sl["onset"]) & (time <= sl["end"])
                     rows.append(dict(side=side, cycle=c, metric="slip_distance", unit="m", value=sl["distance"]))
                     rows.append(dict(side=side, cycle=c, metric="peak_slip_velocity", unit="m/s", value=sl["peak_velocity"]))
                     rows.append(dict(side=side, cycle=c, metric="slip_onset", unit="s", value=sl["onset"]))
@@ -498,13 +537,27 @@ def balance_metrics(trial, filtered_markers, wrenches, gait_events, joint_loads=
             lim = placement_limit_sagittal(time, mass=mass, com=com, com_acc=com_acc, H=am.H, force=total,
                                            cop_trailing_hs=F1, weight_shift=Gt, strike=t0, toe_off=c_off)
             stride = np.mean(stride_by_side.get(lead, [])) if stride_by_side.get(lead) else np.nan
+            # the percentages are taken from the trailing foot's own placement (seed 003 Figure
+            # 4-4: "relative to the previous foot placement of the contralateral leg"), i.e. its
+            # COP when the leading foot last left the ground — defined as F2 is for the leading foot
+            prev_off = fo[fo < t0]
+            ref = (_at(time, ground[trail][2], prev_off[-1:])[0] if prev_off.size else np.full(3, np.nan))
             rows += [dict(side=lead, cycle=c, metric="placement_limit_sagittal", unit="m", value=lim),
-                     dict(side=lead, cycle=c, metric="placement_margin_sagittal", unit="m", value=float(F2[0] - lim)),
-                     dict(side=lead, cycle=c, metric="placement_limit_sagittal_pct_stride", unit="%",
-                          value=float(100 * (lim - F1[0]) / stride)),
-                     dict(side=lead, cycle=c, metric="placement_sagittal_pct_stride", unit="%",
-                          value=float(100 * (F2[0] - F1[0]) / stride)),
+                     dict(side=lead, cycle=c, metric="placement_margin_sagittal", unit="m", value=float(F2[0] - lim))]
+            if np.isfinite(ref[0]):
+                rows += [dict(side=lead, cycle=c, metric="placement_limit_sagittal_pct_stride", unit="%",
+                              value=float(100 * (lim - ref[0]) / stride)),
+                         dict(side=lead, cycle=c, metric="placement_sagittal_pct_stride", unit="%",
+                              value=float(100 * (F2[0] - ref[0]) / stride))]
+            rows += [
                      dict(side=lead, cycle=c, metric="placement_weight_shift_measured", unit="1", value=float(measured))]
+            step = dict(side=lead, cycle=c, strike_s=float(t0), other_off_s=float(c_off),
+                        trailing_cop_x_m=float(F1[0]), trailing_cop_y_m=float(F1[1]),
+                        reference_cop_x_m=float(ref[0]), reference_cop_y_m=float(ref[1]),
+                        lead_cop_x_m=float(F2[0]), lead_cop_y_m=float(F2[1]),
+                        limit_sagittal_x_m=float(lim), limit_frontal_y_m=np.nan, stride_length_m=float(stride),
+                        weight_shift_measured=float(measured))
+            steps.append(step)
             # frontal: the trailing foot swings from c_off to its next strike; first half of swing
             t_next = cfs[cfs > c_off]
             if t_next.size and t_next[0] <= time[-1]:
@@ -514,6 +567,7 @@ def balance_metrics(trial, filtered_markers, wrenches, gait_events, joint_loads=
                 limy = placement_limit_frontal(time, mass=mass, com=com, com_acc=com_acc, H=am.H, force=total,
                                                toe_off=c_off, mid_swing=ms)
                 width = F2[1] - F1[1]
+                step["limit_frontal_y_m"] = float(limy)
                 rows += [dict(side=lead, cycle=c, metric="placement_limit_frontal", unit="m", value=limy),
                          dict(side=lead, cycle=c, metric="placement_limit_frontal_pct_step_width", unit="%",
                               value=float(100 * (limy - F1[1]) / width)),
@@ -521,6 +575,26 @@ def balance_metrics(trial, filtered_markers, wrenches, gait_events, joint_loads=
                               value=float((F2[1] - limy) * np.sign(width)))]
     if available_cof is not None:
         rows.append(dict(metric="rcof_steps_at_risk", unit="count", value=float(n_risk)))
+    # slip phases S1–S4 where a slip was found: contact from the events (strike to off)
+    if any(v.any() for v in slipping.values()):
+        contact = {}
+        for side in ("left", "right"):
+            fs, fo = ev.of("foot_strike", side), ev.of("foot_off", side)
+            on = np.zeros(len(time), bool)
+            for t0 in fs:
+                nxt = fo[fo > t0]
+                on |= (time >= t0) & (time < (nxt[0] if nxt.size else time[-1] + 1))
+            first_off = fo[fo < (fs[0] if fs.size else np.inf)]
+            if first_off.size:                 # a stance already under way when the record starts
+                on |= time < first_off[0]
+            contact[side] = on
+        ph = slip_phases(contact, slipping)
+        series["slip_phase"] = ph.astype(float)
+        runs = phase_runs(time, ph)
+        notes["slip_phases"] = " → ".join(f"{n} {a:.2f}–{b:.2f} s" for n, a, b in runs)
+        dt = 1.0 / rate
+        for k in (1, 2, 3, 4):
+            rows.append(dict(metric=f"slip_phase_s{k}_duration", unit="s", value=float(np.sum(ph == k) * dt)))
     # H per cycle: curves, ranges, regions; the frontal swing relation; recovery
     if Hn is not None:
         swing_pairs = []
@@ -564,4 +638,4 @@ def balance_metrics(trial, filtered_markers, wrenches, gait_events, joint_loads=
         if len(swing_pairs) >= 3:
             a, b = np.array(swing_pairs).T
             rows.append(dict(metric="wbam_frontal_swing_r", unit="1", value=float(np.corrcoef(a, b)[0, 1])))
-    return Balance(rows, curves, series, notes)
+    return Balance(rows, curves, series, notes, steps)

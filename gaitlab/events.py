@@ -13,7 +13,9 @@
 Spatiotemporal metrics per side and cycle (a cycle runs from a foot strike to the next of the
 same side): ``walking_speed`` (m/s), ``cadence`` (steps/min), ``stride_length``,
 ``step_length``, ``step_width`` (m, from the heel markers at foot strike, or the ankle markers
-where the heel is not seen), ``stance_percent``, ``double_support_percent`` (% of the cycle).
+where the heel is not seen), ``stance_percent`` (the foot off), ``double_support_percent``,
+``opposite_foot_off_percent`` and ``opposite_foot_strike_percent`` (% of the cycle: the
+events that bound the cycle's phases, as Vicon's "Opposite Foot Off/Contact").
 """
 from __future__ import annotations
 
@@ -211,7 +213,9 @@ def spatiotemporal(events: Events, markers) -> list[dict]:
                     "stride_length": (stride, "m"), "step_length": (abs(p1[0] - pc[0]), "m"),
                     "step_width": (abs(p1[1] - pc[1]), "m"),
                     "stance_percent": (100 * (off[0] - t0) / T, "%"),
-                    "double_support_percent": (100 * ((c_off[0] - t0) + (off[0] - c_on[0])) / T, "%")}
+                    "double_support_percent": (100 * ((c_off[0] - t0) + (off[0] - c_on[0])) / T, "%"),
+                    "opposite_foot_off_percent": (100 * (c_off[0] - t0) / T, "%"),
+                    "opposite_foot_strike_percent": (100 * (c_on[0] - t0) / T, "%")}
             rows += [dict(side=side, cycle=c, metric=m, value=float(v), unit=u) for m, (v, u) in vals.items()]
     return rows
 

@@ -257,15 +257,24 @@ def _csv(rows: list[dict], columns: list[str]) -> str:
 
 
 def _columns_csv(cols: dict) -> str:
-    """Columns of equal length as CSV (6 significant digits; NaN as empty)."""
+    """Columns of equal length as CSV (numbers to 6 significant digits, NaN as empty; text
+    columns as they are)."""
     import numpy as np
     names = list(cols)
-    data = np.column_stack([np.asarray(cols[k], float) for k in names])
+    arrays = [np.asarray(cols[k]) for k in names]
+    txt = []
+    for a in arrays:
+        if a.dtype.kind in "fiub":
+            a = a.astype(float)
+            t = np.char.mod("%.6g", a)
+            t[np.isnan(a)] = ""
+        else:
+            t = a.astype(str)
+        txt.append(t)
     buf = io.StringIO()
     buf.write(",".join(names) + "\n")
-    txt = np.char.mod("%.6g", data)
-    txt[np.isnan(data)] = ""
-    buf.write("\n".join(",".join(r) for r in txt.tolist()) + "\n")
+    if txt and len(txt[0]):
+        buf.write("\n".join(",".join(r) for r in np.column_stack(txt).tolist()) + "\n")
     return buf.getvalue()
 
 

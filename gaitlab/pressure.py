@@ -63,14 +63,17 @@ def condition(values: np.ndarray, mask: np.ndarray, *, rate: float, spatial_sigm
     """
     from scipy.ndimage import gaussian_filter
     from .signal import lowpass, resample
-    x = np.where(mask, np.asarray(values, float), 0.0)
+    # smoothing and filtering in single precision (a film's own resolution is far coarser;
+    # half the memory traffic), resampling and everything after in double
+    x = np.where(mask, np.asarray(values, np.float32), np.float32(0))
     if spatial_sigma > 0:
-        w = gaussian_filter(mask.astype(float), spatial_sigma, mode="constant")
+        w = gaussian_filter(mask.astype(np.float32), spatial_sigma, mode="constant")
         x = gaussian_filter(x, (0, spatial_sigma, spatial_sigma), mode="constant")
         x = np.divide(x, w, out=np.zeros_like(x), where=w > 1e-9)
     inside = x[:, mask]                                   # (n, sensels): only the insole's
     if cutoff_hz is not None and cutoff_hz < 0.5 * rate:
         inside = lowpass(inside, rate=rate, cutoff=cutoff_hz)
+    inside = np.asarray(inside, float)
     if new_rate is not None:
         inside = resample(inside, rate=rate, new_rate=new_rate, t0=t0, new_t0=new_t0, n_out=n_out)
     inside = np.nan_to_num(inside)
@@ -453,6 +456,10 @@ class FilmResult:
     total_error: float           # max |film total − Fz| / Fz where loaded
     elements_foot: np.ndarray | None = None   # (k, 2) m, element positions in the foot frame
     cop_error: float = float("nan")           # m, RMS film COP − plate COP (lab xy)
+    peak: np.ndarray | None = None            # (rows, cols) Pa, each sensel's peak over the trial
+    labels: np.ndarray | None = None          # (rows, cols) int, the trial region of each sensel (0: none)
+    names: dict = field(default_factory=dict)  # region label → name
+    xy: np.ndarray | None = None              # (rows, cols, 2) m, sensel centres (u, v)
 
 
 @dataclass(frozen=True)
@@ -460,9 +467,11 @@ class ContactElementsResult:
     """Result of the ``contact_elements`` stage: per foot with a film."""
     time: np.ndarray
     films: dict = field(default_factory=dict)
+    three_point: dict = field(default_factory=dict)   # side → m, residual (the calibration trial's)
 
     def metrics(self) -> list[dict]:
-        rows = []
+        rows = [dict(side=side, metric="three_point_residual", value=float(v), unit="m")
+                for side, v in self.three_point.items()]
         for side, f in self.films.items():
             rows += [dict(side=side, metric="film_lag", value=f.lag, unit="s"),
                      dict(side=side, metric="film_sync_r", value=f.sync_r, unit="1"),
@@ -490,7 +499,19 @@ class ContactElementsResult:
         for side, f in self.films.items():
             for e, name in enumerate(f.elements.region):
                 cols[f"{side}_element{e + 1}_{name}_N"] = f.elements.force[:, e]
-        return {"contact_elements": cols}
+        out = {"contact_elements": cols}
+        for side, f in self.films.items():      # one row per sensel: the peak-pressure map
+            if f.peak is None:
+                continue
+            lab = f.labels.ravel()
+            out[f"film_{side}"] = {
+                "row": np.repeat(np.arange(f.peak.shape[0]), f.peak.shape[1]),
+                "col": np.tile(np.arange(f.peak.shape[1]), f.peak.shape[0]),
+                "u_m": f.xy[..., 0].ravel(), "v_m": f.xy[..., 1].ravel(),
+                "peak_pressure_pa": f.peak.ravel(),
+                "region": np.array([f.names.get(int(k), "") if k else "" for k in lab]),
+                "element": f.elements.sensel_element.ravel() + 1}
+        return out
 
 
 def contact_elements(trial, wrenches, calibration=None, joint_centres=None, *, spatial_sigma: float = 0.5,
@@ -569,5 +590,10 @@ def contact_elements(trial, wrenches, calibration=None, joint_centres=None, *, s
                 if heavy.any():
                     d = lab[heavy, :2] - wrenches.cop[side][heavy, :2]
                     cop_err = float(np.sqrt(np.nanmean(np.sum(d ** 2, axis=1))))
-        out[side] = FilmResult(side, float(offset), float(r), ratio, table, el, err, foot_xy, cop_err)
-    return ContactElementsResult(time, out)
+        peak = np.where(film.mask, np.nanmax(np.where(covered[:, None, None], cal, 0.0), axis=0), np.nan)
+        out[side] = FilmResult(side, float(offset), float(r), ratio, table, el, err, foot_xy, cop_err,
+                               peak, labels, dict(names), xy)
+    three = {}
+    if trial.kind == "calibration" and calibration is not None and getattr(calibration, "film_to_foot", None):
+        three = {side: f.residual for side, f in calibration.film_to_foot.items()}
+    return ContactElementsResult(time, out, three)

@@ -127,7 +127,9 @@ def lowpass(x: np.ndarray, *, rate: float, cutoff: float, order: int = 2, axis: 
     from scipy.interpolate import CubicSpline
     from scipy.signal import butter, sosfiltfilt
 
-    x = np.asarray(x, float)
+    x = np.asarray(x)
+    if x.dtype != np.float32:          # float32 stays float32 (pressure films: half the memory)
+        x = x.astype(float)
     if not 0 < cutoff < rate / 2:
         raise ValueError(f"cutoff {cutoff} Hz must lie between 0 and the Nyquist frequency {rate / 2} Hz")
     # correction for the double pass (Winter 2009): each pass of an order-n Butterworth has

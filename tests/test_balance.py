@@ -144,8 +144,9 @@ def test_walk_against_truth_with_default_noise(session):
                                        cop_trailing_hs=F1, weight_shift=G, strike=t0, toe_off=c_off)
         stride = np.mean([r["value"] for r in g.spatiotemporal if r["metric"] == "stride_length" and r["side"] == side])
         d_sag = 100 * (rows[(side, c, "placement_limit_sagittal")] - lim) / stride
-        print(f"placement {side} {c}: limit {rows[(side, c, 'placement_limit_sagittal_pct_stride')]:.2f} % of stride "
-              f"(error {d_sag:+.2f} % of stride), placement {rows[(side, c, 'placement_sagittal_pct_stride')]:.2f} %, "
+        print(f"placement {side} {c}: limit {rows.get((side, c, 'placement_limit_sagittal_pct_stride'), np.nan):.2f} % "
+              f"of stride (error {d_sag:+.2f} % of stride), placement "
+              f"{rows.get((side, c, 'placement_sagittal_pct_stride'), np.nan):.2f} %, "
               f"weight shift measured: {rows[(side, c, 'placement_weight_shift_measured')]:.0f}")
         if rows[(side, c, "placement_weight_shift_measured")]:
             assert abs(d_sag) < 1.0
@@ -208,6 +209,31 @@ def test_perturbation_recovery_and_slip(session):
     assert list(slips) == [("left", 4)]
     assert abs(slips[("left", 4)] / 0.25 - 1) < 0.05
     assert abs(rows[("left", 4, "peak_slip_velocity")] / 1.875 - 1) < 0.05
+    # slip phases: the left heel slides from 0.03 s after its strike for 0.25 s (truth): double
+    # stance with a slip (S4) until the right foot leaves, then single stance with a slip (S3).
+    # Expected from the truth's own events and slip interval; the detected slip starts at the
+    # heel's speed minimum and ends where its speed falls below 0.1 m/s, so its ends are within
+    # 0.06 s of the truth's (the tolerance below); the S4 → S3 switch is the right foot's
+    # toe off, an event timed within one sample.
+    z, meta = _truth(session, "slip")
+    sp = meta["films"]["slip"]
+    t_on = float(sp["onset_time_s"])
+    t_end = t_on + float(sp["slip"]["duration"])
+    r_off = z["event_right_foot_off"]
+    t_switch = float(r_off[(r_off > t_on)][0])
+    from gaitlab.balance import phase_runs
+    runs = phase_runs(b.series["time_s"], b.series["slip_phase"].astype(int))
+    names = [n for n, _, _ in runs]
+    print("slip phases:", b.notes["slip_phases"], "| truth: S4", round(t_on, 3), "S3", round(t_switch, 3),
+          "S1", round(t_end, 3))
+    k = names.index("S4")
+    # the truth's 30 ms of S2 between the strike and the slip's onset is within the onset's
+    # tolerance: the run before S4 is S2 or, with the onset at the strike, S1 (seed 000's own
+    # recovery sequence S1 → S4 → S3 → S1)
+    assert names[k - 1] in ("S1", "S2") and names[k + 1:k + 3] == ["S3", "S1"]
+    assert abs(runs[k][1] - t_on) < 0.06 and abs(runs[k + 1][1] - t_switch) < 0.011
+    assert abs(runs[k + 2][1] - t_end) < 0.06
+    assert rows[("", "", "slip_phase_s3_duration")] > 0 and rows[("", "", "slip_phase_s4_duration")] > 0
 
 
 def test_rolling_radius_of_a_circle():

@@ -63,7 +63,7 @@ def test_detected_spatiotemporal_matches_truth(clean):
     strikes = {s: g.events.of("foot_strike", s) for s in ("left", "right")}
     for k in common:
         side, cycle, metric = k
-        if metric in ("stance_percent", "double_support_percent"):
+        if metric.endswith("_percent"):
             t0, t1 = strikes[side][cycle - 1], strikes[side][cycle]
             inside = [e for e in g.events.times if t0 <= e <= t1]
             by_plates = all(np.abs(np.array(plate_times) - e).min() < 1e-9 for e in inside)

@@ -41,7 +41,11 @@ def test_report_sections_escaping_and_no_external_url(results):
     assert "<script" not in html.lower()
     assert not re.search(r"(?:src|href)\s*=\s*['\"]?(?:https?:)?//", html, re.I)
     assert "http://" not in html and "https://" not in html
-    assert html.count("data:image/png;base64,") == 3          # angles, moments, WBAM
+    alts = re.findall(r"<img alt='([^']*)' src='data:image/png;base64,", html)
+    expected = ("Joint and segment angles", "Internal joint moments", "Whole-body angular momentum",
+                "Foot-placement limits", "Peak pressure per foot", "Contact model against the plate")
+    assert len(alts) == len(expected) and all(a.startswith(e) for a, e in zip(alts, expected)), alts
+    assert "the six regions" in alts[2]                         # WBAM with its regions shaded
 
 
 def test_pdf_pages_and_text(results):

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import csv
 import json
+import multiprocessing
 import os
 from collections import defaultdict
 from pathlib import Path
@@ -47,6 +48,16 @@ def verdict(metric: str, value: float) -> tuple[str, str] | None:
     return None
 
 
+def _add(rep: Report, section: str, fig, caption: str) -> None:
+    paint, height = fig
+    rep.add_figure(section, paint, caption, height=height)
+
+
+def _safe(name: str) -> str:
+    from ..io.session import safe_name
+    return safe_name(name)
+
+
 def _read_csv(path: Path) -> list[dict]:
     if not path.exists():
         return []
@@ -86,21 +97,25 @@ def _norm_band(norms, joint: str, kind: str, plane: str):
     return a[:, 0], a[:, 1] * scale, a[:, 2] * scale
 
 
-def _curves(cycles: list[dict], kinds: set) -> dict:
-    """(variable, side) → array (n_cycles, 101) of the walking trials' cycles."""
-    acc = defaultdict(dict)
-    for r in cycles:
-        if r.get("_kind") not in kinds:
-            continue
-        key = (r["variable"], r["side"])
-        acc[key].setdefault((r["trial"], r["cycle"]), np.full(101, np.nan))[int(round(_f(r["percent"])))] = _f(r["value"])
-    return {k: np.array(list(v.values())) for k, v in acc.items()}
+def _curves(cycles, kinds: set) -> dict:
+    """(variable, side) → array (n_cycles, 101) of the trials' cycles whose kind is in ``kinds``;
+    ``cycles`` is cycles.csv as a DataFrame (with a ``_kind`` column)."""
+    if cycles is None or not len(cycles):
+        return {}
+    d = cycles[cycles["_kind"].isin(kinds)]
+    if not len(d):
+        return {}
+    pct = np.rint(d["percent"].to_numpy(float)).astype(int)
+    d = d.assign(_p=pct)
+    wide = d.pivot_table(index=["variable", "side", "trial", "cycle"], columns="_p", values="value", aggfunc="first")
+    wide = wide.reindex(columns=range(101))
+    out = {}
+    for (var, side), g in wide.groupby(level=[0, 1], sort=False):
+        out[(var, side)] = g.to_numpy(float)
+    return out
 
 
 def _grid_figure(curves, rows, kind: str, unit: str, norms, *, power: bool = False):
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
     present = [j for j in rows if any((f"{j}_{kind}_{p}", s) in curves for p in PLANES for s, _ in SIDES)]
     if power:
         present_p = [j for j in rows if any((f"{j}_power", s) in curves for s, _ in SIDES)]
@@ -109,7 +124,7 @@ def _grid_figure(curves, rows, kind: str, unit: str, norms, *, power: bool = Fal
     if not present:
         return None
     nrow = len(present) + (1 if present_p else 0)
-    fig, axes = plt.subplots(nrow, 3, figsize=(8.27, 1.9 * nrow + 0.6), squeeze=False, sharex=True)
+    height = 1.9 * nrow + 0.6
     pct = np.linspace(0, 100, 101)
 
     def draw(ax, var, band):
@@ -125,6 +140,19 @@ def _grid_figure(curves, rows, kind: str, unit: str, norms, *, power: bool = Fal
         ax.axhline(0, color="#888", lw=0.5)
         ax.tick_params(labelsize=7)
 
+    def paint(fig):
+        axes = fig.subplots(nrow, 3, squeeze=False, sharex=True)
+        _grid_axes(axes, present, present_p, kind, unit, norms, draw)
+        handles, labels = axes[0, 0].get_legend_handles_labels()
+        if handles:
+            fig.legend(handles, labels, loc="lower center", fontsize=7, ncol=3, frameon=False)
+        # fixed margins (tight_layout draws the figure once more: a third of the report's time)
+        fig.subplots_adjust(left=0.08, right=0.98, bottom=0.75 / height, top=1 - 0.45 / height, hspace=0.45,
+                            wspace=0.28)
+    return paint, height
+
+
+def _grid_axes(axes, present, present_p, kind, unit, norms, draw):
     for i, j in enumerate(present):
         for k, plane in enumerate(PLANES):
             ax = axes[i, k]
@@ -143,44 +171,190 @@ def _grid_figure(curves, rows, kind: str, unit: str, norms, *, power: bool = Fal
             axes[-1, k].axis("off")
     for ax in axes[-1]:
         ax.set_xlabel("% gait cycle", fontsize=7)
-    handles, labels = axes[0, 0].get_legend_handles_labels()
-    if handles:
-        fig.legend(handles, labels, loc="lower center", fontsize=7, ncol=3, frameon=False)
-    fig.tight_layout(rect=(0, 0.03, 1, 0.95))
-    return fig
 
 
-def _wbam_figure(curves):
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+#: the six regions of a cycle (seed 003): initial double support, the halves of single stance,
+#: second double support, the halves of swing
+REGION_LABELS = ("IDS", "SS1", "SS2", "SDS", "SW1", "SW2")
+
+
+def _region_bounds(by: dict) -> list | None:
+    """Mean event percentages of both sides → the six regions' bounds (% of the cycle)."""
+    def m(name):
+        v = [x for s in ("left", "right") for x in by.get((name, s), []) if np.isfinite(x)]
+        return float(np.mean(v)) if v else None
+    ofo, ofs, fo = m("opposite_foot_off_percent"), m("opposite_foot_strike_percent"), m("stance_percent")
+    if None in (ofo, ofs, fo):
+        return None
+    return [0.0, ofo, 0.5 * (ofo + ofs), ofs, fo, 0.5 * (fo + 100.0), 100.0]
+
+
+def _wbam_figure(curves, bounds=None):
     if not any((f"wbam_{p}", s) in curves for p in PLANES for s, _ in SIDES):
         return None
-    fig, axes = plt.subplots(1, 3, figsize=(8.27, 2.6), squeeze=False)
+    return (lambda fig: _wbam_paint(fig, curves, bounds)), 2.8
+
+
+def _wbam_paint(fig, curves, bounds):
+    axes = fig.subplots(1, 3, squeeze=False)
     pct = np.linspace(0, 100, 101)
     for k, plane in enumerate(PLANES):
         ax = axes[0, k]
+        if bounds is not None:
+            for i, lab in enumerate(REGION_LABELS):
+                ax.axvspan(bounds[i], bounds[i + 1], color="#e8e8e8" if i % 2 else "#f7f7f7", lw=0, zorder=0)
+                ax.text(0.5 * (bounds[i] + bounds[i + 1]), 1.0, lab, transform=ax.get_xaxis_transform(),
+                        ha="center", va="bottom", fontsize=5.5, color="#555")
         for side, col in SIDES:
             c = curves.get((f"wbam_{plane}", side))
             if c is None or not len(c):
                 continue
             m, sd = np.nanmean(c, axis=0), np.nanstd(c, axis=0)
             ax.fill_between(pct, m - sd, m + sd, color=col, alpha=0.2, lw=0)
-            ax.plot(pct, m, color=col, lw=1.3, label=side)
+            ax.plot(pct, m, color=col, lw=1.3, label=f"{side} (n={len(c)})")
         ax.axhline(0, color="#888", lw=0.5)
-        ax.set_title(f"H {plane}", fontsize=8)
+        ax.set_title(f"H {plane}", fontsize=8, pad=9)
+        ax.set_xlim(0, 100)
         ax.set_xlabel("% gait cycle (from that side's strike)", fontsize=7)
         ax.tick_params(labelsize=7)
-    axes[0, 0].legend(fontsize=7)
-    fig.tight_layout()
-    return fig
+    axes[0, 0].legend(fontsize=6.5, loc="lower left")
+    fig.subplots_adjust(left=0.07, right=0.98, bottom=0.17, top=0.82, wspace=0.28)
+
+
+def _placement_figure(steps: list, paths: dict):
+    """Seed 003 Figure 4-4 in the manner of a plan view: for each step, the COM and net COP
+    paths relative to the trailing foot's placement (lateral toward the leading foot),
+    the sagittal and frontal limits, and the placement; beside it, limit and placement per step
+    as % of stride over seed 003's healthy means ± SD."""
+    if not steps:
+        return None
+    return (lambda fig: _placement_paint(fig, steps, paths)), 3.4
+
+
+def _placement_paint(fig, steps, paths):
+    ax, bx = fig.subplots(1, 2, gridspec_kw={"width_ratios": [1.3, 1]})
+    for st in steps:
+        col = dict(SIDES)[st["side"]]
+        x0, y0 = _f(st.get("reference_cop_x_m")), _f(st.get("reference_cop_y_m"))
+        if not np.isfinite(x0):
+            continue
+        px, py = _f(st["lead_cop_x_m"]) - x0, _f(st["lead_cop_y_m"]) - y0
+        sgn = np.sign(py) or 1.0
+        t, com, cop = paths.get(st["trial"], (None, None, None))
+        if t is not None:
+            sel = (t >= _f(st["strike_s"]) - 0.4) & (t <= _f(st["other_off_s"]))
+            ax.plot(com[sel, 0] - x0, sgn * (com[sel, 1] - y0), color="#555", lw=0.8)
+            ax.plot(cop[sel, 0] - x0, sgn * (cop[sel, 1] - y0), color=col, lw=0.6, alpha=0.7)
+        ax.plot(px, sgn * py, "o", color=col, ms=4)
+        lx, ly = _f(st["limit_sagittal_x_m"]) - x0, _f(st["limit_frontal_y_m"]) - y0
+        ax.plot([lx, lx], [sgn * py - 0.04, sgn * py + 0.04], color=col, lw=0.9, ls="--")
+        if np.isfinite(ly):
+            ax.plot([px - 0.12, px + 0.12], [sgn * ly] * 2, color=col, lw=0.9, ls=":")
+    ax.plot([0], [0], "s", color="k", ms=4)
+    ax.set_xlabel("forward from the trailing foot's placement (m)", fontsize=7)
+    ax.set_ylabel("toward the leading foot (m)", fontsize=7)
+    ax.set_title("COM (grey), net COP, limits (-- sagittal, ·· frontal), placements (●)", fontsize=7)
+    ax.tick_params(labelsize=7)
+    k = np.arange(1, len(steps) + 1)
+    ref = [_f(s.get("reference_cop_x_m")) for s in steps]
+    lim = [100 * (_f(s["limit_sagittal_x_m"]) - r) / _f(s["stride_length_m"]) for s, r in zip(steps, ref)]
+    plc = [100 * (_f(s["lead_cop_x_m"]) - r) / _f(s["stride_length_m"]) for s, r in zip(steps, ref)]
+    bx.axhspan(42.76 - 6.11, 42.76 + 6.11, color="#bbb", alpha=0.35, lw=0, label="seed 003 limit")
+    bx.axhspan(49.4 - 4.0, 49.4 + 4.0, color="#8fb8de", alpha=0.3, lw=0, label="seed 003 placement")
+    bx.plot(k, lim, "v", color="#333", ms=4, label="limit")
+    bx.plot(k, plc, "o", color="#1f6fb2", ms=4, label="placement")
+    bx.set_xlabel("step", fontsize=7)
+    bx.set_ylabel("% of stride from the trailing foot's placement", fontsize=7)
+    bx.tick_params(labelsize=7)
+    bx.legend(fontsize=6, loc="best")
+    fig.subplots_adjust(left=0.08, right=0.98, bottom=0.14, top=0.86, wspace=0.25)
+
+
+def _film_figure(films: dict, elements: dict):
+    """Peak pressure per foot (toes up, the film's v to the left), each region outlined and
+    named, the contact elements marked."""
+    if not films:
+        return None
+    return (lambda fig: _film_paint(fig, films, elements)), 5.2
+
+
+def _film_paint(fig, films, elements):
+    n = len(films)
+    w = (2.6 * n + 1.4) / 8.27                 # the maps' share of the page width
+    axes = fig.subplots(1, n, squeeze=False, gridspec_kw=dict(left=0.08, right=0.08 + 0.75 * w, bottom=0.1, top=0.93))
+    im = None
+    vmax = max(np.nanmax([_f(x["peak_pressure_pa"]) for x in rows]) for rows in films.values()) / 1e3
+    for ax, (label, rows) in zip(axes[0], films.items()):
+        r = np.array([int(x["row"]) for x in rows])
+        c = np.array([int(x["col"]) for x in rows])
+        R, C = r.max() + 1, c.max() + 1
+        grid = np.full((R, C), np.nan)
+        grid[r, c] = [_f(x["peak_pressure_pa"]) / 1e3 for x in rows]
+        region = np.full((R, C), "", dtype=object)
+        region[r, c] = [x["region"] for x in rows]
+        u = np.array([_f(x["u_m"]) for x in rows])
+        v = np.array([_f(x["v_m"]) for x in rows])
+        h = 0.5 * abs(np.diff(np.unique(u))[:1].sum() or 0.00508)
+        ext = (v.max() + h, v.min() - h, u.min() - h, u.max() + h)   # row 0 at the toe end, on top
+        ax.set_facecolor("#f4f4f4")
+        im = ax.imshow(np.ma.masked_less_equal(grid, 0), cmap="magma_r", extent=ext, origin="upper",
+                       interpolation="nearest", vmin=0, vmax=vmax)
+        xs = np.linspace(ext[0], ext[1], C)
+        ys = np.linspace(ext[3], ext[2], R)
+        for nm in sorted(set(region.ravel()) - {""}):
+            sel = region == nm
+            ax.contour(xs, ys, sel.astype(float), levels=[0.5], colors="#1b9e77", linewidths=0.9)
+            rr, cc = np.nonzero(sel)
+            ax.annotate(nm, (xs[cc].mean(), ys[rr].max()), xytext=(0, 4), textcoords="offset points",
+                        fontsize=6.5, color="#0b6e4f", ha="center", va="bottom")
+        el = elements.get(label, [])
+        if el:
+            ax.plot([e["v_m"] for e in el], [e["u_m"] for e in el], "+", color="#0070c0", ms=7, mew=1.3)
+        ax.set_title(label, fontsize=8)
+        ax.set_xlabel("v (m, to the left)", fontsize=7)
+        ax.set_ylabel("u (m, from the heel)", fontsize=7)
+        ax.tick_params(labelsize=6.5)
+    if im is not None:
+        fig.colorbar(im, ax=axes[0].tolist(), shrink=0.8, label="peak pressure (kPa)")
+
+
+def _contact_figure(rows: list, title: str):
+    """The contact model's vertical force and sagittal moment against the plate's, per foot."""
+    if not rows:
+        return None
+    return (lambda fig: _contact_paint(fig, rows, title)), 2.6
+
+
+def _contact_paint(fig, rows, title):
+    t = np.array([_f(r["time_s"]) for r in rows])
+    axes = fig.subplots(1, 2)
+    for ax, comp, unit in ((axes[0], "fz", "N"), (axes[1], "my", "N·m")):
+        for side, col in SIDES:
+            if f"{side}_{comp}_model" not in rows[0]:
+                continue
+            ax.plot(t, [_f(r[f"{side}_{comp}_measured"]) for r in rows], color=col, lw=1.2, label=f"{side} plate")
+            ax.plot(t, [_f(r[f"{side}_{comp}_model"]) for r in rows], color=col, lw=0.8, ls="--", label=f"{side} model")
+        ax.set_title(f"{comp.upper()} ({unit}), {title}", fontsize=8)
+        ax.set_xlabel("time (s)", fontsize=7)
+        ax.tick_params(labelsize=7)
+    axes[0].legend(fontsize=6)
+    fig.subplots_adjust(left=0.08, right=0.98, bottom=0.17, top=0.83, wspace=0.22)
 
 
 def _mean_sd(values) -> str:
+    """"mean ± SD" with three significant digits on the mean and the SD to the same decimal
+    place (a spread below it shows as 0), or the one value, or "–"."""
     v = np.array([x for x in values if np.isfinite(x)])
     if not v.size:
         return "–"
-    return f"{v.mean():.3g} ± {v.std():.2g}" if v.size > 1 else f"{v[0]:.3g}"
+    m = f"{v.mean():.3g}" if abs(v.mean()) < 1e3 else f"{v.mean():.0f}"
+    if v.size == 1:
+        return m
+    sd = v.std()
+    if "e" in m:
+        return f"{m} ± {sd:.2g}"
+    dec = len(m.split(".")[1]) if "." in m else 0
+    return f"{m} ± {sd:.{dec}f}"
 
 
 def build_report(session_out: str | os.PathLike, *, norms: str | os.PathLike | None = None,
@@ -191,10 +365,16 @@ def build_report(session_out: str | os.PathLike, *, norms: str | os.PathLike | N
     out = Path(session_out)
     manifest = json.loads((out / "manifest.json").read_text())
     metrics = _read_csv(out / "metrics.csv")
-    cycles = _read_csv(out / "cycles.csv")
     kinds = {t["name"]: t["kind"] for t in manifest["trials"]}
-    for r in metrics + cycles:
+    for r in metrics:
         r["_kind"] = kinds.get(r["trial"], "")
+    cycles = None
+    if (out / "cycles.csv").exists():
+        import pandas as pd
+        cycles = pd.read_csv(out / "cycles.csv", dtype={"trial": str, "side": str, "variable": str},
+                             keep_default_na=False, na_values=[""])
+        cycles["side"] = cycles["side"].fillna("")
+        cycles["_kind"] = cycles["trial"].map(kinds).fillna("")
     nrm = _load_norms(norms)
     subj, sess = manifest["subject"], manifest["session"]
     rep = Report(f"Gait report — subject {subj.get('id') or '?'}, session {sess.get('id') or '?'}")
@@ -208,7 +388,7 @@ def build_report(session_out: str | os.PathLike, *, norms: str | os.PathLike | N
     if mass is None and masses and not estimated:
         mass_txt = f"{np.mean(list(masses)):.1f} kg (from the files)"
     S = "Subject and session"
-    rep.add_table(S, ["", ""], [["subject", subj.get("id") or "?"], ["session", sess.get("id") or "?"],
+    rep.add_table(S, ["item", "value"], [["subject", subj.get("id") or "?"], ["session", sess.get("id") or "?"],
                                ["body mass", mass_txt],
                                ["height", f"{subj['height_m']:.2f} m" if subj.get("height_m") else "unknown"],
                                ["processed", manifest.get("created", "")],
@@ -268,11 +448,11 @@ def build_report(session_out: str | os.PathLike, *, norms: str | os.PathLike | N
     K = "Kinematics and kinetics"
     fig = _grid_figure(curves, ANGLE_ROWS, "angle", "deg", nrm)
     if fig is not None:
-        rep.add_figure(K, fig, "Joint and segment angles, mean ± SD per side over the walking trials' cycles"
+        _add(rep, K, fig, "Joint and segment angles, mean ± SD per side over the walking trials' cycles"
                                + ("; grey: normative band" if nrm else ""))
     fig = _grid_figure(curves, MOMENT_ROWS, "moment", "N·m/kg", nrm, power=True)
     if fig is not None:
-        rep.add_figure(K, fig, "Internal joint moments (extensor, plantarflexor, abductor, internal rotator "
+        _add(rep, K, fig, "Internal joint moments (extensor, plantarflexor, abductor, internal rotator "
                                "positive) and powers (generation positive), cycles with stance on a plate")
     peaks = [m for m in ("peak_hip_extensor_moment", "peak_hip_flexor_moment", "peak_knee_extensor_moment",
                          "peak_ankle_plantarflexor_moment", "peak_ankle_power", "strength_fraction_ankle_plantarflexor",
@@ -285,9 +465,29 @@ def build_report(session_out: str | os.PathLike, *, norms: str | os.PathLike | N
     # 5 balance
     B = "Balance"
     bcurves = _curves(cycles, walk - {""})
-    fig = _wbam_figure(bcurves)
+    bounds = _region_bounds(by)
+    fig = _wbam_figure(bcurves, bounds)
     if fig is not None:
-        rep.add_figure(B, fig, "Whole-body angular momentum, normalised, mean ± SD per side")
+        _add(rep, B, fig, "Whole-body angular momentum, normalised, mean ± SD per side"
+                       + ("; shaded: the six regions (initial double support, single stance halves, second double "
+                          "support, swing halves) at both sides' mean event times" if bounds else ""))
+    steps, paths = [], {}
+    for t in manifest["trials"]:
+        if t["kind"] != "walk":
+            continue
+        d = out / "trials" / _safe(t["name"])
+        st = _read_csv(d / "placements.csv")
+        if st:
+            bal = _read_csv(d / "balance.csv")
+            if bal and "com_x_m" in bal[0]:
+                paths[t["name"]] = (np.array([_f(r["time_s"]) for r in bal]),
+                                    np.array([[_f(r["com_x_m"]), _f(r["com_y_m"])] for r in bal]),
+                                    np.array([[_f(r["cop_x_m"]), _f(r["cop_y_m"])] for r in bal]))
+            steps += [dict(r, trial=t["name"]) for r in st]
+    fig = _placement_figure(steps, paths)
+    if fig is not None:
+        _add(rep, B, fig, "Foot-placement limits (seed 003 eqs. 4-5 to 4-14) beside the placements, walking trials; "
+                               "paths over the 0.4 s before each strike and its double support")
     bal = ["wbam_range_sagittal", "wbam_range_frontal", "wbam_range_transverse", "peak_rcof_loading",
            "peak_rcof_pushoff", "mos_ap", "mos_ml", "placement_limit_sagittal_pct_stride",
            "placement_sagittal_pct_stride", "placement_margin_sagittal", "placement_limit_frontal_pct_step_width",
@@ -306,10 +506,71 @@ def build_report(session_out: str | os.PathLike, *, norms: str | os.PathLike | N
 
     # 6 pressure
     P = "Pressure"
-    rows = [[r["trial"], r["side"], r["metric"].replace("_", " "), _f(r["value"]), r["unit"]] for r in metrics
-            if r["metric"].startswith(("film_", "contact_area_", "peak_pressure_"))]
-    if rows:
-        rep.add_table(P, ["trial", "side", "measure", "value", "unit"], rows)
+    fm = {(r["trial"], r["side"], r["metric"]): _f(r["value"]) for r in metrics
+          if r["metric"].startswith(("film_", "contact_area_", "peak_pressure_"))}
+    pairs = sorted({(t, sd) for t, sd, _ in fm})
+    if pairs:
+        rep.add_table(P, ["trial", "side", "lag (s)", "sync r", "calibration ratio", "film COP − plate COP (mm)"],
+                      [[t, sd, fm.get((t, sd, "film_lag"), np.nan), fm.get((t, sd, "film_sync_r"), np.nan),
+                        fm.get((t, sd, "film_calibration_ratio"), np.nan),
+                        1e3 * fm.get((t, sd, "film_cop_error_rms"), np.nan)] for t, sd in pairs],
+                      caption="Film synchronisation to the plates, calibration (raw film / plate force) and the "
+                              "film's COP against the plate's through the three-point calibration.")
+        regs = sorted({m[len("contact_area_"):] for _, _, m in fm if m.startswith("contact_area_")})
+        walk_trials = {t for t, k in kinds.items() if k == "walk"}
+        rows = []
+        for reg in regs:
+            row = [reg]
+            for side, _ in SIDES:
+                a = [1e4 * v for (t, sd, m), v in fm.items() if m == f"contact_area_{reg}" and sd == side and t in walk_trials]
+                pp = [1e-3 * v for (t, sd, m), v in fm.items() if m == f"peak_pressure_{reg}" and sd == side and t in walk_trials]
+                row += [_mean_sd(a), _mean_sd(pp)]
+            rows.append(row)
+        if rows:
+            rep.add_table(P, ["region", "left area (cm²)", "left peak (kPa)", "right area (cm²)", "right peak (kPa)"], rows,
+                          caption="Per region over the walking trials (mean ± SD): the largest loaded area and the peak pressure.")
+    films, elements = {}, {}
+    for t in manifest["trials"]:
+        if t["kind"] != "walk":
+            continue
+        d = out / "trials" / _safe(t["name"])
+        for side, _ in SIDES:
+            fr = _read_csv(d / f"film_{side}.csv")
+            if fr and side not in {k.split()[0] for k in films}:
+                films[f"{side} ({t['name']})"] = fr
+                elements[f"{side} ({t['name']})"] = ((t["info"].get("contact_elements") or {}).get(side) or {}).get("elements", [])
+    fig = _film_figure(films, elements)
+    if fig is not None:
+        _add(rep, P, fig, "Peak pressure per foot over a walking trial, regions outlined, contact elements (+)")
+    cm = defaultdict(list)
+    for r in metrics:
+        if r["_kind"] == "walk" and r["metric"].startswith(("contact_fit_rms_", "friction_", "contact_exponent")):
+            cm[(r["metric"], r["side"])].append(_f(r["value"]))
+    if cm:
+        rows = []
+        for comp, unit in (("fx", "N"), ("fy", "N"), ("fz", "N"), ("mx", "N·m"), ("my", "N·m"), ("mz", "N·m")):
+            row = [comp.upper(), unit]
+            for side, _ in SIDES:
+                row += [_mean_sd(cm.get((f"contact_fit_rms_{comp}", side), [])),
+                        _mean_sd([100 * x for x in cm.get((f"contact_fit_rms_{comp}_bw", side), [])])]
+            rows.append(row)
+        rep.add_table(P, ["component", "unit", "left RMS", "left % BW", "right RMS", "right % BW"], rows,
+                      caption="Contact model fit over the walking trials, each ground-reaction component about the "
+                              "foot origin (moments: % of BW × 1 m). A poor fit means the tracked elements barely "
+                              "penetrate — the kinematics cannot resolve the sole's millimetres (seed 003).")
+        fr = [m for m in ("contact_exponent_median", "friction_coulomb_x", "friction_coulomb_y", "friction_viscous_x",
+                          "friction_viscous_y", "friction_torsional_coulomb", "friction_torsional_viscous")
+              if cm.get((m, "left")) or cm.get((m, "right"))]
+        if fr:
+            rep.add_table(P, ["contact model parameter", "unit", "left", "right"],
+                          [[m.replace("_", " "), units.get(m, ""), _mean_sd(cm.get((m, "left"), [])),
+                            _mean_sd(cm.get((m, "right"), []))] for m in fr])
+        first = next((t for t in manifest["trials"] if t["kind"] == "walk"
+                      and (out / "trials" / _safe(t["name"]) / "contact_model.csv").exists()), None)
+        if first is not None:
+            fig = _contact_figure(_read_csv(out / "trials" / _safe(first["name"]) / "contact_model.csv"), first["name"])
+            if fig is not None:
+                _add(rep, P, fig, "Contact model against the plate: vertical force and sagittal moment about the foot origin")
 
     # 7 provenance
     V = "Provenance"
@@ -319,10 +580,18 @@ def build_report(session_out: str | os.PathLike, *, norms: str | os.PathLike | N
     rep.add_table(V, ["input", "sha256"], [[i["file"], i["sha256"][:16] + "…"] for i in manifest.get("inputs", [])])
 
     written = {}
+    child = None
+    if html and pdf and "fork" in multiprocessing.get_all_start_methods():
+        # the two renderings are independent: the PDF in a forked copy while the HTML is drawn
+        # here (a 12-trial session: about 13 s → 7 s on 2 cores); a failed child is redone here
+        child = multiprocessing.get_context("fork").Process(target=rep.save_pdf, args=(out / "report.pdf",))
+        child.start()
     if html:
         written["html"] = rep.save_html(out / "report.html")
     if pdf:
-        written["pdf"] = rep.save_pdf(out / "report.pdf")
-    import matplotlib.pyplot as plt
-    plt.close("all")
+        if child is not None:
+            child.join()
+        if child is None or child.exitcode != 0:
+            rep.save_pdf(out / "report.pdf")
+        written["pdf"] = out / "report.pdf"
     return written

@@ -82,9 +82,14 @@ class Report:
         """A table; cells are formatted (floats to 3 decimals/significant digits) and escaped."""
         self._section(section).items.append(_Item("table", (list(columns), [list(r) for r in rows]), caption))
 
-    def add_figure(self, section: str, fig, caption: str = "") -> None:
-        """A matplotlib figure (kept for the PDF as vectors, embedded as PNG in the HTML)."""
-        self._section(section).items.append(_Item("figure", fig, caption))
+    def add_figure(self, section: str, figure, caption: str = "", *, height: float | None = None) -> None:
+        """A figure: a matplotlib ``Figure`` (embedded as PNG in the HTML; a page of its own in
+        the PDF, as vectors), or a callable ``paint(fig)`` that draws onto a Figure or SubFigure
+        it is given, ``height`` inches tall at A4 width — then the PDF places it on the page
+        among the text, and the HTML draws it once at that size."""
+        if callable(figure) and height is None:
+            raise ValueError("a painting function needs its height (inches)")
+        self._section(section).items.append(_Item("figure", (figure, height), caption))
 
     # ------------------------------------------------------------------ HTML
 
@@ -118,7 +123,16 @@ class Report:
                         parts.append(f"<p class='note'>{e(it.caption)}</p>")
                 else:
                     buf = io.BytesIO()
-                    it.payload.savefig(buf, format="png", dpi=90)
+                    figure, height = it.payload
+                    if callable(figure):
+                        import matplotlib
+                        matplotlib.use("Agg")
+                        from matplotlib.figure import Figure
+                        fig = Figure(figsize=(PAGE_W, height))
+                        figure(fig)
+                        fig.savefig(buf, format="png", dpi=90)
+                    else:
+                        figure.savefig(buf, format="png", dpi=90)
                     data = base64.b64encode(buf.getvalue()).decode("ascii")
                     parts.append(f"<figure><img alt='{e(it.caption)}' src='data:image/png;base64,{data}'>"
                                  f"<figcaption>{e(it.caption)}</figcaption></figure>")
@@ -143,7 +157,7 @@ class Report:
         from matplotlib.backends.backend_pdf import PdfPages
         path = Path(path)
         tmp = path.with_name(path.name + ".tmp")
-        W, H = 8.27, 11.69
+        W, H = PAGE_W, PAGE_H
         with matplotlib.rc_context({"pdf.fonttype": 42}), PdfPages(tmp) as pdf:
             page = {"fig": None, "y": 0.0}
 
@@ -160,6 +174,21 @@ class Report:
                 page["fig"].text(0.06, page["y"], text, fontsize=size, weight=weight, family=family,
                                  color=color, va="top")
                 page["y"] -= (size + 3.5) / 72 / H
+
+            def block(lines, *, size=7, family="monospace", color="#222"):
+                """Many lines as few text artists: as many as fit on the page in each (drawing
+                text dominates the PDF's time; one artist per line costs twice as much)."""
+                step = (size + 3.5) / 72 / H
+                i = 0
+                while i < len(lines):
+                    if page["fig"] is None or page["y"] - step < 0.05:
+                        new_page()
+                    n = max(1, int((page["y"] - 0.05) / step))
+                    chunk = lines[i:i + n]
+                    page["fig"].text(0.06, page["y"], "\n".join(chunk), fontsize=size, family=family,
+                                     color=color, va="top", linespacing=(size + 3.5) / size / 1.2)
+                    page["y"] -= step * len(chunk)
+                    i += len(chunk)
 
             new_page()
             line(self.title, size=16, weight="bold")
@@ -187,25 +216,44 @@ class Report:
                                  for k, c in enumerate(cols)]
                         fmt = lambda vals: "  ".join(str(v)[:w].ljust(w) for v, w in zip(vals, width))  # noqa: E731
                         line(fmt(cols), family="monospace", size=7, weight="bold")
-                        for r in cells:
-                            line(fmt(r), family="monospace", size=7)
+                        block([fmt(r) for r in cells])
                         if it.caption:
                             for chunk in _wrap(it.caption, 120):
                                 line(chunk, size=7.5, color="#555")
                     else:
+                        figure, height = it.payload
+                        if callable(figure):
+                            # on the page among the text: a sub-figure of its height, then the caption
+                            cap = _wrap(it.caption, 120)
+                            need = (height + 0.15 * len(cap) + 0.1) / H + (0.045 if heading["due"] else 0.0)
+                            if page["fig"] is None or page["y"] - need < 0.04:
+                                new_page()
+                            head()
+                            top = 1 - page["y"]
+                            gs = page["fig"].add_gridspec(1000, 1, left=0, right=1, top=1, bottom=0, hspace=0)
+                            a = int(round(1000 * top))
+                            b = min(1000, int(round(1000 * (top + height / H))))
+                            figure(page["fig"].add_subfigure(gs[a:b, 0]))
+                            page["y"] -= height / H
+                            for chunk in cap:
+                                line(chunk, size=7.5, color="#555")
+                            page["y"] -= 0.006
+                            continue
                         if page["fig"] is not None:
                             pdf.savefig(page["fig"])
                             plt.close(page["fig"])
                             page["fig"] = None
-                        fig = it.payload
-                        fig.suptitle("\n".join(_wrap(f"{s.title}: {it.caption}", 100)), fontsize=8.5,
-                                     x=0.02, ha="left", y=0.995, va="top")
-                        pdf.savefig(fig)
+                        figure.suptitle("\n".join(_wrap(f"{s.title}: {it.caption}", 100)), fontsize=8.5,
+                                        x=0.02, ha="left", y=0.995, va="top")
+                        pdf.savefig(figure)
             if page["fig"] is not None:
                 pdf.savefig(page["fig"])
                 plt.close(page["fig"])
         os.replace(tmp, path)
         return path
+
+
+PAGE_W, PAGE_H = 8.27, 11.69          # A4, inches
 
 
 def _wrap(text: str, width: int) -> list[str]:

@@ -279,7 +279,9 @@ def _spatiotemporal(w: Walk, p: WalkerParams, trial: str, heel_at) -> list[dict]
             vals = {"walking_speed": (abs(h1[0] - h0[0]) / (t1 - t0), "m/s"), "cadence": (120.0 / (t1 - t0), "steps/min"),
                     "stride_length": (abs(h1[0] - h0[0]), "m"), "step_length": (abs(h1[0] - hc[0]), "m"),
                     "step_width": (abs(h1[1] - hc[1]), "m"), "stance_percent": (100 * (offs[0] - t0) / (t1 - t0), "%"),
-                    "double_support_percent": (100 * ((c_off[0] - t0) + (offs[0] - c_on[0])) / (t1 - t0), "%")}
+                    "double_support_percent": (100 * ((c_off[0] - t0) + (offs[0] - c_on[0])) / (t1 - t0), "%"),
+                    "opposite_foot_off_percent": (100 * (c_off[0] - t0) / (t1 - t0), "%"),
+                    "opposite_foot_strike_percent": (100 * (c_on[0] - t0) / (t1 - t0), "%")}
             rows += [dict(trial=trial, side=side, cycle=k, metric=m, value=v, unit=u) for m, (v, u) in vals.items()]
     return rows
 
