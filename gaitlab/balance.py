@@ -296,6 +296,30 @@ def quasi_stiffness(angle: np.ndarray, moment: np.ndarray) -> tuple[float, float
     return float(k), float(1 - np.sum((moment[ok] - pred) ** 2) / ss) if ss > 0 else np.nan
 
 
+def _ankle_dorsiflexion(a):
+    """Controlled dorsiflexion: the first third's plantarflexion minimum → the maximum dorsiflexion."""
+    i = int(np.nanargmin(a[: max(len(a) // 3, 2)]))
+    return i, int(np.nanargmax(a))
+
+
+def _knee_loading(a):
+    """Weight acceptance: the strike → the knee's flexion peak in the first 40 % of stance."""
+    return 0, int(np.nanargmax(a[: max(int(0.4 * len(a)), 2)]))
+
+
+def _hip_extension(a):
+    """Stance extension: the first 30 %'s flexion peak → the stance's extension peak."""
+    i = int(np.nanargmax(a[: max(int(0.3 * len(a)), 2)]))
+    return i, i + int(np.nanargmin(a[i:]))
+
+
+#: (joint, phase) → the phase's first and last stance samples from the joint's sagittal angle
+#: over the stance (rad: dorsiflexion, flexion positive). Moments are internal, plantarflexor
+#: and extensor positive, so a joint resisting its motion as a spring has a positive slope.
+STIFFNESS_PHASES = {("ankle", "dorsiflexion"): _ankle_dorsiflexion, ("knee", "loading"): _knee_loading,
+                    ("hip", "extension"): _hip_extension}
+
+
 def cycle_regions(strike, c_off, c_strike, off, next_strike) -> dict:
     """The six regions of a gait cycle (seed 003): (start, end) s of initial double support,
     first and second half of single stance, second double support, first and second half of
@@ -493,22 +517,23 @@ def balance_metrics(trial, filtered_markers, wrenches, gait_events, joint_loads=
                 loc = np.einsum("nji,nj->ni", sh.rotation[sel], ground[side][2][sel] - ankle[sel])
                 rad, _ = rolling_radius(loc[:, [0, 2]])
                 rows.append(dict(side=side, cycle=c, metric="foot_rolling_radius", unit="m", value=rad))
-            # quasi-stiffness of the ankle in controlled dorsiflexion (seed 002): from the
-            # stance's first plantarflexion minimum to its maximum dorsiflexion
-            if jl is not None and joint_angles is not None and ("ankle", side) in joint_angles.angles \
-                    and ("ankle", side) in jl.moments \
-                    and wrenches.stance_measured(side, t0, off):
+            # quasi-stiffness (seed 002; Shamaei et al. 2013) of each stance phase where the
+            # joint works as a spring: see STIFFNESS_PHASES
+            if jl is not None and joint_angles is not None and wrenches.stance_measured(side, t0, off):
                 st = (time >= t0) & (time <= off)
-                ang = joint_angles.angles[("ankle", side)][st, 0]
-                mom = jl.moments[("ankle", side)][st, 0]
-                if np.isfinite(ang).sum() > 8:
-                    i_min = int(np.nanargmin(ang[: max(len(ang) // 3, 2)]))
-                    i_max = int(np.nanargmax(ang))
-                    if i_max - i_min >= 4:
-                        k, r2 = quasi_stiffness(ang[i_min:i_max + 1], mom[i_min:i_max + 1])
-                        rows.append(dict(side=side, cycle=c, metric="quasi_stiffness_ankle_dorsiflexion",
+                for (joint, phase), window in STIFFNESS_PHASES.items():
+                    if (joint, side) not in joint_angles.angles or (joint, side) not in jl.moments:
+                        continue
+                    ang = joint_angles.angles[(joint, side)][st, 0]
+                    mom = jl.moments[(joint, side)][st, 0]
+                    if np.isfinite(ang).sum() <= 8:
+                        continue
+                    i_a, i_b = window(ang)
+                    if i_b - i_a >= 4:
+                        k, r2 = quasi_stiffness(ang[i_a:i_b + 1], mom[i_a:i_b + 1])
+                        rows.append(dict(side=side, cycle=c, metric=f"quasi_stiffness_{joint}_{phase}",
                                          unit="N·m/kg/rad", value=k))
-                        rows.append(dict(side=side, cycle=c, metric="quasi_stiffness_ankle_dorsiflexion_r2",
+                        rows.append(dict(side=side, cycle=c, metric=f"quasi_stiffness_{joint}_{phase}_r2",
                                          unit="1", value=r2))
             if not whole:
                 continue

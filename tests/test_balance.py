@@ -265,3 +265,53 @@ def test_real_files_rcof_and_margins(data):
             mos = [r["value"] for r in b.metrics() if r["metric"] in ("mos_ap", "mos_ml")]
             assert len(mos) >= 4 and all(np.isfinite(mos))
             assert "no whole-body H" in b.notes["com"]
+
+
+def test_quasi_stiffness_against_truth_moments(session):
+    """Quasi-stiffness of the ankle (controlled dorsiflexion), knee (loading) and hip (stance
+    extension), default noise, kinetics at 10 Hz: each slope against the slope of the walker's
+    exact joint moments (from the truth, expressed in the same joint coordinate system) over the
+    same stance samples and the same measured angles — so the test checks the moments' part and
+    the phase windows, not the angles'. Tolerance 10 % or 0.1 N·m/kg/rad, whichever is larger:
+    the moments at 10 Hz are within a few per cent of the truth at their peaks (test_kinetics),
+    and a slope over a short window magnifies that."""
+    from gaitlab.balance import STIFFNESS_PHASES, quasi_stiffness
+    from gaitlab.dynamics import jcs_moment
+    z, meta = _truth(session, "walk01")
+    s = meta["subject"]
+    t = gaitlab.read_trial(session / "walk01.c3d", kind="walk")
+    t = replace(t, subject=replace(t.subject, mass=s["mass_kg"], height=s["height_m"], sex=s["sex"]))
+    fm = filtered_markers(t)
+    w = wrenches(t, fm)
+    g = gait_events(t, fm, w)
+    jc = joint_centres(t, fm, segment_poses(t, fm))
+    ja = joint_angles(t, jc, g)
+    jl = joint_loads(t, fm, jc, w, g, cutoff_hz=10.0)
+    b = balance_metrics(t, fm, w, g, jl, ja)
+    rows = {(r.get("side"), r.get("cycle"), r["metric"]): r["value"] for r in b.metrics()}
+    time = w.time
+    prox = {"hip": "pelvis", "knee": "thigh", "ankle": "shank"}
+    dist = {"hip": "thigh", "knee": "shank", "ankle": "foot"}
+    n_checked = 0
+    for (joint, phase), window in STIFFNESS_PHASES.items():
+        for side in ("left", "right"):
+            sg = "_l" if side == "left" else "_r"
+            p = "pelvis" if joint == "hip" else prox[joint] + sg
+            Mt = jcs_moment(z[f"joint_moment_{joint}{sg}"], z["R"][:, SEGMENTS.index(p)],
+                            z["R"][:, SEGMENTS.index(dist[joint] + sg)], joint=joint, side=side) / s["mass_kg"]
+            Mt = np.interp(time, z["time"], Mt[:, 0])
+            fs, fo = g.events.of("foot_strike", side), g.events.of("foot_off", side)
+            for c, t0 in enumerate(fs, start=1):
+                key = (side, c, f"quasi_stiffness_{joint}_{phase}")
+                if key not in rows:
+                    continue
+                off = fo[fo > t0][0]
+                st = (time >= t0) & (time <= off)
+                ang = ja.angles[(joint, side)][st, 0]
+                i_a, i_b = window(ang)
+                k_true, _ = quasi_stiffness(ang[i_a:i_b + 1], Mt[st][i_a:i_b + 1])
+                print(f"{joint} {phase} {side} {c}: {rows[key]:.3f} vs {k_true:.3f} N·m/kg/rad "
+                      f"(R² {rows[key[:2] + (key[2] + '_r2',)]:.3f})")
+                assert abs(rows[key] - k_true) < max(0.1 * abs(k_true), 0.1)
+                n_checked += 1
+    assert n_checked >= 6
