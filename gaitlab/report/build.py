@@ -491,7 +491,8 @@ def build_report(session_out: str | os.PathLike, *, norms: str | os.PathLike | N
     bal = ["wbam_range_sagittal", "wbam_range_frontal", "wbam_range_transverse", "peak_rcof_loading",
            "peak_rcof_pushoff", "mos_ap", "mos_ml", "placement_limit_sagittal_pct_stride",
            "placement_sagittal_pct_stride", "placement_margin_sagittal", "placement_limit_frontal_pct_step_width",
-           "placement_margin_frontal", "foot_rolling_radius", "quasi_stiffness_ankle_dorsiflexion"]
+           "placement_margin_frontal", "foot_rolling_radius", "quasi_stiffness_ankle_dorsiflexion",
+           "quasi_stiffness_knee_loading", "quasi_stiffness_hip_extension"]
     rows = [[m.replace("_", " "), units.get(m, ""), _mean_sd(by.get((m, "left"), [])), _mean_sd(by.get((m, "right"), []))]
             for m in bal if by.get((m, "left")) or by.get((m, "right"))]
     if rows:
@@ -499,10 +500,12 @@ def build_report(session_out: str | os.PathLike, *, norms: str | os.PathLike | N
                       caption="Placement rows are per leading foot; seed 003's healthy subjects: sagittal limit "
                               "42.8 ± 6.1 % of stride, placement 49.4 ± 4.0 %, frontal limit 65.3 ± 11.5 % of step width.")
     ev = [[r["trial"], r["side"], r["metric"].replace("_", " "), _f(r["value"]), r["unit"]] for r in metrics
-          if r["metric"].startswith(("recovery_cycles", "slip_distance", "peak_slip_velocity", "rcof_steps_at_risk"))]
+          if r["metric"].startswith(("recovery_cycles", "slip_distance", "peak_slip_velocity", "rcof_steps_at_risk",
+                                      "slip_phase_"))]
     if ev:
         rep.add_table(B, ["trial", "side", "measure", "value", "unit"], ev,
-                      caption="Perturbation recovery (cycles back within ±2 SD of the first cycles) and slips.")
+                      caption="Perturbation recovery (cycles back within ±2 SD of the first cycles) and slips (phases: S1 "
+                              "single stance, S2 double stance, S3 single stance sliding, S4 double stance sliding).")
 
     # 6 pressure
     P = "Pressure"
