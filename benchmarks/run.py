@@ -144,9 +144,11 @@ def bench_kinetics(tmp: Path) -> dict:
 
 def bench_film_elements(tmp: Path) -> dict:
     """Conditioning (spatial, temporal), regions (whole trial) and contact elements of a 60 s
-    synthetic film at 100 Hz, two feet (the contact_elements stage's film work)."""
+    synthetic film at 100 Hz, two feet (the contact_elements stage's film work, the feet in two
+    threads as the stage runs them; and one after the other)."""
     import numpy as np
-    from gaitlab.pressure import condition, contact_elements_of, film_coordinates, name_regions, trial_regions
+    from gaitlab.pressure import (_per_film, condition, contact_elements_of, film_coordinates, name_regions,
+                                  trial_regions)
     from gaitlab.synth.film import film_frames, film_layout
     from gaitlab.synth.walker import WalkerParams, geometry
     geo = geometry(WalkerParams())
@@ -157,15 +159,17 @@ def bench_film_elements(tmp: Path) -> dict:
     films = {side: (film_frames(fz, cop, film_layout(geo, side)), film_layout(geo, side).mask)
              for side in ("left", "right")}
 
-    def run():
-        for side, (v, mask) in films.items():
-            c = condition(v, mask, rate=100.0)
-            xy = film_coordinates(c.shape[1:], 0.00508)
-            lab = trial_regions(c)
-            contact_elements_of(c, lab, name_regions(lab, xy, side=side), xy, area=0.00508 ** 2)
+    def one(item):
+        side, (v, mask) = item
+        c = condition(v, mask, rate=100.0)
+        xy = film_coordinates(c.shape[1:], 0.00508)
+        lab = trial_regions(c)
+        contact_elements_of(c, lab, name_regions(lab, xy, side=side), xy, area=0.00508 ** 2)
 
+    feet = list(films.items())
     return {"case": "film conditioning + regions + elements, 60 s at 100 Hz, 60 x 20, two feet",
-            "seconds": round(_median_time(run, repeats=3), 3)}
+            "seconds": round(_median_time(lambda: _per_film(one, feet), repeats=5), 3),
+            "seconds_one_foot_after_the_other": round(_median_time(lambda: [one(f) for f in feet], repeats=3), 3)}
 
 
 def bench_report(tmp: Path) -> dict:

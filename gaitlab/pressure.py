@@ -67,17 +67,20 @@ def condition(values: np.ndarray, mask: np.ndarray, *, rate: float, spatial_sigm
     # half the memory traffic), resampling and everything after in double
     x = np.where(mask, np.asarray(values, np.float32), np.float32(0))
     if spatial_sigma > 0:
-        w = gaussian_filter(mask.astype(np.float32), spatial_sigma, mode="constant")
-        x = gaussian_filter(x, (0, spatial_sigma, spatial_sigma), mode="constant")
-        x = np.divide(x, w, out=np.zeros_like(x), where=w > 1e-9)
-    inside = x[:, mask]                                   # (n, sensels): only the insole's
+        # mask-normalised smoothing; only the insole's sensels are kept, so divide those alone
+        w = gaussian_filter(mask.astype(np.float32), spatial_sigma, mode="constant")[mask]
+        inside = gaussian_filter(x, (0, spatial_sigma, spatial_sigma), mode="constant")[:, mask]
+        inside /= np.where(w > 1e-9, w, np.inf)
+    else:
+        inside = x[:, mask]                               # (n, sensels): only the insole's
+    del x
     if cutoff_hz is not None and cutoff_hz < 0.5 * rate:
         inside = lowpass(inside, rate=rate, cutoff=cutoff_hz)
     inside = np.asarray(inside, float)
     if new_rate is not None:
         inside = resample(inside, rate=rate, new_rate=new_rate, t0=t0, new_t0=new_t0, n_out=n_out)
-    inside = np.nan_to_num(inside)
-    inside[inside < noise_floor] = 0.0
+        np.nan_to_num(inside, copy=False)                 # outside the film's span
+    inside[~(inside >= noise_floor)] = 0.0                 # NaN too
     out = np.zeros((inside.shape[0],) + mask.shape)
     out[:, mask] = inside
     return out
@@ -109,31 +112,40 @@ def regions(values: np.ndarray, *, fraction: float = REGION_FRACTION) -> tuple[n
     ≥ ``fraction`` × the frame's maximum and 8-connected to it. No per-frame Python loop: one
     3D labelling with a structure that connects within frames only."""
     from scipy import ndimage
-    v = np.asarray(values, float)
+    v = np.asarray(values)
     n = v.shape[0]
     peak = v.reshape(n, -1).max(axis=1)
-    on = (v >= fraction * peak[:, None, None]) & (v > 0)
+    out = np.zeros(v.shape, np.int32)
+    count = np.zeros(n, int)
+    live = np.flatnonzero(peak > 0)                # unloaded frames have no regions
+    if not live.size:
+        return out, count
+    w = v[live]
+    on = (w >= (fraction * peak[live])[:, None, None]) & (w > 0)
     structure = np.zeros((3, 3, 3), bool)
     structure[1] = True
     lab, k = ndimage.label(on, structure=structure)
     if k == 0:
-        return np.zeros(v.shape, int), np.zeros(n, int)
+        return out, count
     flat = lab.ravel()
-    sel = flat > 0
+    idx = np.flatnonzero(flat)
+    lab_on = flat[idx]
     pk = np.full(k + 1, -np.inf)
-    np.maximum.at(pk, flat[sel], v.ravel()[sel])
+    np.maximum.at(pk, lab_on, w.ravel()[idx])
     pk = pk[1:]
     # labels are given in raster order and never join frames: frame f holds a contiguous run
-    last = np.maximum.accumulate(lab.reshape(n, -1).max(axis=1))
+    last = np.maximum.accumulate(lab.reshape(len(live), -1).max(axis=1))
     frame = np.searchsorted(last, np.arange(1, k + 1))
     # renumber by frame, then by decreasing peak
     order = np.lexsort((-pk, frame))
-    rank = np.empty(k, int)
+    rank = np.empty(k, np.int32)
     first = np.r_[0, np.flatnonzero(np.diff(frame[order])) + 1]
     pos = np.arange(k) - np.repeat(first, np.diff(np.r_[first, k]))
     rank[order] = pos + 1
-    out = np.where(lab > 0, rank[np.maximum(lab - 1, 0)], 0)
-    count = np.bincount(frame, minlength=n)
+    sub = np.zeros(lab.size, np.int32)
+    sub[idx] = rank[lab_on - 1]
+    out[live] = sub.reshape(lab.shape)
+    count[live] = np.bincount(frame, minlength=len(live))
     return out, count
 
 
@@ -438,6 +450,17 @@ def film_calibration(trial, markers, poses) -> dict:
 
 # ------------------------------------------------------------------ the stage
 
+def _per_film(fn, items: list) -> list:
+    """``fn`` over the films (usually the two feet), two at a time in threads: the heavy work
+    (smoothing, filtering, labelling, k-means) runs in numpy, scipy and scikit-learn code that
+    releases the GIL, so two cores do two feet at once."""
+    if len(items) < 2:
+        return [fn(it) for it in items]
+    from concurrent.futures import ThreadPoolExecutor
+    with ThreadPoolExecutor(max_workers=2) as ex:
+        return list(ex.map(fn, items))
+
+
 class _Times:
     """The two attributes :func:`gaitlab.forceplates.foot_wrenches` reads of a Markers object."""
 
@@ -532,11 +555,12 @@ def contact_elements(trial, wrenches, calibration=None, joint_centres=None, *, s
     (``film_cop_error_rms``, m, frames where the foot carries over half its peak force). Feet without a film, or
     whose foot never stood on a plate, are skipped (said in ``info``)."""
     time = wrenches.time
-    out = {}
-    for side, film in trial.pressure.items():
+
+    def one(item):
+        side, film = item
         fz_m = wrenches.force[side][:, 2]
         if not (wrenches.measured[side].any()):
-            continue
+            return None
         area = float(np.prod(film.pitch))
         raw = condition(film.values, film.mask, rate=film.rate, spatial_sigma=spatial_sigma, cutoff_hz=cutoff_hz,
                         noise_floor=noise_floor_pa)
@@ -591,8 +615,9 @@ def contact_elements(trial, wrenches, calibration=None, joint_centres=None, *, s
                     d = lab[heavy, :2] - wrenches.cop[side][heavy, :2]
                     cop_err = float(np.sqrt(np.nanmean(np.sum(d ** 2, axis=1))))
         peak = np.where(film.mask, np.nanmax(np.where(covered[:, None, None], cal, 0.0), axis=0), np.nan)
-        out[side] = FilmResult(side, float(offset), float(r), ratio, table, el, err, foot_xy, cop_err,
+        return FilmResult(side, float(offset), float(r), ratio, table, el, err, foot_xy, cop_err,
                                peak, labels, dict(names), xy)
+    out = {r.side: r for r in _per_film(one, list(trial.pressure.items())) if r is not None}
     three = {}
     if trial.kind == "calibration" and calibration is not None and getattr(calibration, "film_to_foot", None):
         three = {side: f.residual for side, f in calibration.film_to_foot.items()}

@@ -115,6 +115,14 @@ def _curves(cycles, kinds: set) -> dict:
     return out
 
 
+def _style(ax, size: float = 7) -> None:
+    """Small tick labels, at most four on y and six on x: text is most of a figure's drawing time."""
+    from matplotlib.ticker import MaxNLocator
+    ax.tick_params(labelsize=size)
+    ax.yaxis.set_major_locator(MaxNLocator(4))
+    ax.xaxis.set_major_locator(MaxNLocator(6))
+
+
 def _grid_figure(curves, rows, kind: str, unit: str, norms, *, power: bool = False):
     present = [j for j in rows if any((f"{j}_{kind}_{p}", s) in curves for p in PLANES for s, _ in SIDES)]
     if power:
@@ -138,7 +146,7 @@ def _grid_figure(curves, rows, kind: str, unit: str, norms, *, power: bool = Fal
             ax.fill_between(pct, m - sd, m + sd, color=col, alpha=0.2, lw=0)
             ax.plot(pct, m, color=col, lw=1.3, label=f"{side} (n={len(c)})")
         ax.axhline(0, color="#888", lw=0.5)
-        ax.tick_params(labelsize=7)
+        _style(ax)
 
     def paint(fig):
         axes = fig.subplots(nrow, 3, squeeze=False, sharex=True)
