@@ -303,12 +303,14 @@ def _film_paint(fig, films, elements):
         u = np.array([_f(x["u_m"]) for x in rows])
         v = np.array([_f(x["v_m"]) for x in rows])
         h = 0.5 * abs(np.diff(np.unique(u))[:1].sum() or 0.00508)
-        ext = (v.max() + h, v.min() - h, u.min() - h, u.max() + h)   # row 0 at the toe end, on top
+        # seen from above, toes up, the foot's left (+v) on the left: row 0 (the toe end) on top,
+        # and the columns (v rising with the column) flipped so that the largest v is leftmost
+        ext = (v.max() + h, v.min() - h, u.min() - h, u.max() + h)
         ax.set_facecolor("#f4f4f4")
-        im = ax.imshow(np.ma.masked_less_equal(grid, 0), cmap="magma_r", extent=ext, origin="upper",
+        im = ax.imshow(np.ma.masked_less_equal(grid, 0)[:, ::-1], cmap="magma_r", extent=ext, origin="upper",
                        interpolation="nearest", vmin=0, vmax=vmax)
-        xs = np.linspace(ext[0], ext[1], C)
-        ys = np.linspace(ext[3], ext[2], R)
+        xs = np.array([v[c == k].mean() for k in range(C)])          # each column's v
+        ys = np.array([u[r == k].mean() for k in range(R)])          # each row's u
         for nm in sorted(set(region.ravel()) - {""}):
             sel = region == nm
             ax.contour(xs, ys, sel.astype(float), levels=[0.5], colors="#1b9e77", linewidths=0.9)
