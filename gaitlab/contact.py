@@ -163,7 +163,7 @@ def fit_element(z: np.ndarray, zdot: np.ndarray, force: np.ndarray, *, n_grid=N_
     g = (np.sqrt(5) - 1) / 2
     a1, a2 = hi - g * (hi - lo), lo + g * (hi - lo)
     s1, s2 = sse(a1, n_grid)[0], sse(a2, n_grid)[0]
-    for _ in range(40):                        # (2 step) · 0.618⁴⁰ ≈ 4e-12 m
+    for _ in range(26):                        # (2 step) · 0.618²⁶ ≈ 4e-9 m
         left = s1 < s2
         hi = np.where(left, a2, hi)
         lo = np.where(left, lo, a1)
@@ -381,13 +381,14 @@ def contact_model(trial, filtered_markers, contact_elements, joint_centres, wren
     bw = float(mass) * 9.81 if mass is not None else float("nan")
     raw = foot_wrenches(trial.force_plates, _Times(time), cutoff_hz=None, contacts=wrenches.contacts)
     P = joint_centres.poses
-    feet = {}
-    for side, film in contact_elements.films.items():
+
+    def one(item):
+        side, film = item
         sg = "_l" if side == "left" else "_r"
         f2f = calibration.film_to_foot.get(side) if calibration is not None and getattr(calibration, "film_to_foot", None) else None
         if film.elements_foot is None or f2f is None or "foot" + sg not in P.rotation:
             notes[side] = "no film-to-foot calibration or no tracked foot: no contact model"
-            continue
+            return None
         R, O = P.rotation["foot" + sg], P.origin["foot" + sg]
         k = len(film.elements_foot)
         local = np.column_stack([film.elements_foot, np.full(k, f2f.plane_z)])
@@ -434,5 +435,8 @@ def contact_model(trial, filtered_markers, contact_elements, joint_centres, wren
             model[:, 5] += tors
             model[~wrenches.measured[side]] = np.nan
         rms = np.sqrt(np.nanmean((model[loaded] - meas[loaded]) ** 2, axis=0)) if loaded.any() else np.full(6, np.nan)
-        feet[side] = FootContactModel(fits, tuple(film.elements.region), fr, model, meas, rms)
+        return side, FootContactModel(fits, tuple(film.elements.region), fr, model, meas, rms)
+
+    from .pressure import _per_film
+    feet = dict(r for r in _per_film(one, list(contact_elements.films.items())) if r is not None)
     return ContactModelResult(time, feet, bw, notes)

@@ -21,7 +21,7 @@ td.num{text-align:right;font-variant-numeric:tabular-nums}
 .ok{color:#176b2c;font-weight:bold}.check{color:#a15c00;font-weight:bold}.bad{color:#b00020;font-weight:bold}
 figure{margin:.6em 0}figure img{max-width:100%;height:auto}figcaption{font-size:.85em;color:#555}
 p.note{font-size:.9em;color:#444}
-@media print{nav{display:none}h2{page-break-before:auto}figure{page-break-inside:avoid}}
+@media print{nav{display:none}h2{page-break-before:auto;page-break-after:avoid;break-after:avoid}figure,table{page-break-inside:avoid}}
 """
 
 
