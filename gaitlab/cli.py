@@ -85,7 +85,9 @@ def _run(args) -> int:
         failed += len(r.failed)
         if r.trials or r.skipped:
             print(r.out)
-            if not args.no_report and (r.out / "manifest.json").exists():
+            # an up-to-date session keeps its reports (`gaitlab report` rebuilds them on demand)
+            stale = not r.skipped or not ((r.out / "report.html").exists() and (r.out / "report.pdf").exists())
+            if not args.no_report and stale and (r.out / "manifest.json").exists():
                 _reports(r.out, args.norms)
     return EXIT_FAILED if failed else EXIT_OK
 
