@@ -12,11 +12,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .dynamics import GRAVITY
+from .dynamics import GRAVITY, stance_mask
 
 __all__ = ["angular_momentum", "AngularMomentum", "normalise_momentum", "momentum_balance",
            "rcof", "rcof_peaks", "extrapolated_com", "placement_limit_sagittal",
-           "placement_limit_frontal", "recovery_cycles", "slip_measures", "slip_phases", "phase_runs", "SLIP_PHASES", "rolling_radius",
+           "placement_limit_frontal", "recovery_cycles", "slip_measures", "slip_phases", "phase_runs",
+           "SLIP_PHASES", "rolling_radius",
            "quasi_stiffness", "cycle_regions", "Balance", "balance_metrics"]
 
 G = -GRAVITY[2]
@@ -574,8 +575,8 @@ def balance_metrics(trial, filtered_markers, wrenches, gait_events, joint_loads=
                               value=float(100 * (lim - ref[0]) / stride)),
                          dict(side=lead, cycle=c, metric="placement_sagittal_pct_stride", unit="%",
                               value=float(100 * (F2[0] - ref[0]) / stride))]
-            rows += [
-                     dict(side=lead, cycle=c, metric="placement_weight_shift_measured", unit="1", value=float(measured))]
+            rows.append(dict(side=lead, cycle=c, metric="placement_weight_shift_measured", unit="1",
+                             value=float(measured)))
             step = dict(side=lead, cycle=c, strike_s=float(t0), other_off_s=float(c_off),
                         trailing_cop_x_m=float(F1[0]), trailing_cop_y_m=float(F1[1]),
                         reference_cop_x_m=float(ref[0]), reference_cop_y_m=float(ref[1]),
@@ -602,17 +603,7 @@ def balance_metrics(trial, filtered_markers, wrenches, gait_events, joint_loads=
         rows.append(dict(metric="rcof_steps_at_risk", unit="count", value=float(n_risk)))
     # slip phases S1–S4 where a slip was found: contact from the events (strike to off)
     if any(v.any() for v in slipping.values()):
-        contact = {}
-        for side in ("left", "right"):
-            fs, fo = ev.of("foot_strike", side), ev.of("foot_off", side)
-            on = np.zeros(len(time), bool)
-            for t0 in fs:
-                nxt = fo[fo > t0]
-                on |= (time >= t0) & (time < (nxt[0] if nxt.size else time[-1] + 1))
-            first_off = fo[fo < (fs[0] if fs.size else np.inf)]
-            if first_off.size:                 # a stance already under way when the record starts
-                on |= time < first_off[0]
-            contact[side] = on
+        contact = {side: stance_mask(ev, side, time) for side in ("left", "right")}
         ph = slip_phases(contact, slipping)
         series["slip_phase"] = ph.astype(float)
         runs = phase_runs(time, ph)

@@ -67,33 +67,14 @@ class ElementFit:
 
 
 def _nnls2(a: np.ndarray, b: np.ndarray, y: np.ndarray) -> tuple[float, float, float]:
-    """min ‖p a + q b − y‖ over p, q ≥ 0, in closed form (the four cases of a 2-column NNLS);
-    returns (p, q, sum of squares)."""
-    aa, bb, ab = a @ a, b @ b, a @ b
-    ay, by = a @ y, b @ y
-    yy = y @ y
-    best = (0.0, 0.0, yy)
-    det = aa * bb - ab * ab
-    if det > 1e-300 * max(aa * bb, 1e-300):
-        p = (ay * bb - by * ab) / det
-        q = (by * aa - ay * ab) / det
-        if p >= 0 and q >= 0:
-            return p, q, max(yy - p * ay - q * by, 0.0)
-    if aa > 0 and ay > 0:
-        p = ay / aa
-        s = yy - p * ay
-        if s < best[2]:
-            best = (p, 0.0, s)
-    if bb > 0 and by > 0:
-        q = by / bb
-        s = yy - q * by
-        if s < best[2]:
-            best = (0.0, q, s)
-    return best[0], best[1], max(best[2], 0.0)
+    """min ‖p a + q b − y‖ over p, q ≥ 0 for one column pair: :func:`_nnls2_batch` of one."""
+    p, q, e = _nnls2_batch(a[:, None], b[:, None], y)
+    return float(p[0]), float(q[0]), float(e[0])
 
 
 def _nnls2_batch(A: np.ndarray, B: np.ndarray, y: np.ndarray):
-    """:func:`_nnls2` for many column pairs at once: A, B (m, j) → p, q, sse (j,)."""
+    """min ‖p a + q b − y‖ over p, q ≥ 0 in closed form (the four cases of a 2-column NNLS),
+    for many column pairs at once: A, B (m, j) → p, q, sum of squares (j,)."""
     aa, bb, ab = np.einsum("mj,mj->j", A, A), np.einsum("mj,mj->j", B, B), np.einsum("mj,mj->j", A, B)
     ay, by, yy = y @ A, y @ B, float(y @ y)
     det = aa * bb - ab * ab

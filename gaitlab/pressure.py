@@ -616,7 +616,7 @@ def contact_elements(trial, wrenches, calibration=None, joint_centres=None, *, s
                     cop_err = float(np.sqrt(np.nanmean(np.sum(d ** 2, axis=1))))
         peak = np.where(film.mask, np.nanmax(np.where(covered[:, None, None], cal, 0.0), axis=0), np.nan)
         return FilmResult(side, float(offset), float(r), ratio, table, el, err, foot_xy, cop_err,
-                               peak, labels, dict(names), xy)
+                          peak, labels, dict(names), xy)
     out = {r.side: r for r in _per_film(one, list(trial.pressure.items())) if r is not None}
     three = {}
     if trial.kind == "calibration" and calibration is not None and getattr(calibration, "film_to_foot", None):

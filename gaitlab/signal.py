@@ -129,7 +129,7 @@ def lowpass(x: np.ndarray, *, rate: float, cutoff: float, order: int = 2, axis: 
 
     x = np.asarray(x)
     if x.dtype != np.float32:          # float32 stays float32 (pressure films: half the memory)
-        x = x.astype(float)
+        x = np.asarray(x, float)       # no copy when it is float64 already
     if not 0 < cutoff < rate / 2:
         raise ValueError(f"cutoff {cutoff} Hz must lie between 0 and the Nyquist frequency {rate / 2} Hz")
     # correction for the double pass (Winter 2009): each pass of an order-n Butterworth has

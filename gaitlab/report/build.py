@@ -123,6 +123,19 @@ def _style(ax, size: float = 7) -> None:
     ax.xaxis.set_major_locator(MaxNLocator(6))
 
 
+def _mean_sd_curves(ax, curves, var: str) -> None:
+    """Each side's mean ± SD of ``var`` over its cycles (0–100 %), and the zero line."""
+    pct = np.linspace(0, 100, 101)
+    for side, col in SIDES:
+        c = curves.get((var, side))
+        if c is None or not len(c):
+            continue
+        m, sd = np.nanmean(c, axis=0), np.nanstd(c, axis=0)
+        ax.fill_between(pct, m - sd, m + sd, color=col, alpha=0.2, lw=0)
+        ax.plot(pct, m, color=col, lw=1.3, label=f"{side} (n={len(c)})")
+    ax.axhline(0, color="#888", lw=0.5)
+
+
 def _grid_figure(curves, rows, kind: str, unit: str, norms, *, power: bool = False):
     present = [j for j in rows if any((f"{j}_{kind}_{p}", s) in curves for p in PLANES for s, _ in SIDES)]
     if power:
@@ -133,19 +146,11 @@ def _grid_figure(curves, rows, kind: str, unit: str, norms, *, power: bool = Fal
         return None
     nrow = len(present) + (1 if present_p else 0)
     height = 1.9 * nrow + 0.6
-    pct = np.linspace(0, 100, 101)
 
     def draw(ax, var, band):
         if band is not None:
             ax.fill_between(band[0], band[1], band[2], color="#bbb", alpha=0.5, lw=0, label="norm")
-        for side, col in SIDES:
-            c = curves.get((var, side))
-            if c is None or not len(c):
-                continue
-            m, sd = np.nanmean(c, axis=0), np.nanstd(c, axis=0)
-            ax.fill_between(pct, m - sd, m + sd, color=col, alpha=0.2, lw=0)
-            ax.plot(pct, m, color=col, lw=1.3, label=f"{side} (n={len(c)})")
-        ax.axhline(0, color="#888", lw=0.5)
+        _mean_sd_curves(ax, curves, var)
         _style(ax)
 
     def paint(fig):
@@ -205,7 +210,6 @@ def _wbam_figure(curves, bounds=None):
 
 def _wbam_paint(fig, curves, bounds):
     axes = fig.subplots(1, 3, squeeze=False)
-    pct = np.linspace(0, 100, 101)
     for k, plane in enumerate(PLANES):
         ax = axes[0, k]
         if bounds is not None:
@@ -213,14 +217,7 @@ def _wbam_paint(fig, curves, bounds):
                 ax.axvspan(bounds[i], bounds[i + 1], color="#e8e8e8" if i % 2 else "#f7f7f7", lw=0, zorder=0)
                 ax.text(0.5 * (bounds[i] + bounds[i + 1]), 1.0, lab, transform=ax.get_xaxis_transform(),
                         ha="center", va="bottom", fontsize=5.5, color="#555")
-        for side, col in SIDES:
-            c = curves.get((f"wbam_{plane}", side))
-            if c is None or not len(c):
-                continue
-            m, sd = np.nanmean(c, axis=0), np.nanstd(c, axis=0)
-            ax.fill_between(pct, m - sd, m + sd, color=col, alpha=0.2, lw=0)
-            ax.plot(pct, m, color=col, lw=1.3, label=f"{side} (n={len(c)})")
-        ax.axhline(0, color="#888", lw=0.5)
+        _mean_sd_curves(ax, curves, f"wbam_{plane}")
         ax.set_title(f"H {plane}", fontsize=8, pad=9)
         ax.set_xlim(0, 100)
         ax.set_xlabel("% gait cycle (from that side's strike)", fontsize=7)
@@ -417,11 +414,15 @@ def build_report(session_out: str | os.PathLike, *, norms: str | os.PathLike | N
         for p in t.get("problems", []):
             rows.append([t["name"], p.get("code", ""), "bad" if p.get("severity") == "error" else "check", "",
                          p.get("message", "")[:160]])
+    n_ok = 0
     for r in metrics:
         v = verdict(r["metric"], _f(r["value"]))
-        if v is not None and v[0] != "ok":
+        if v is None:
+            continue
+        if v[0] == "ok":
+            n_ok += 1
+        else:
             rows.append([r["trial"], f"{r['metric']} {r['side']}".strip(), v[0], _f(r["value"]), v[1]])
-    n_ok = sum(1 for r in metrics if (v := verdict(r["metric"], _f(r["value"]))) and v[0] == "ok")
     rep.add_text(Q, f"{n_ok} quality figures within their limits; the rest are listed below "
                     f"(limits: {', '.join(f'{p} > {c:g} check, > {b:g} bad' for p, c, b, _ in QUALITY_RULES)}; "
                     "film_sync_r < 0.95 check, < 0.8 bad).", verdict="ok" if not rows else "check")
