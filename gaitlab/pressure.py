@@ -46,6 +46,53 @@ def film_coordinates(shape: tuple[int, int], pitch) -> np.ndarray:
     return np.stack([u, v], axis=-1)
 
 
+def _band(m: int, sigma: float) -> np.ndarray:
+    """(m, m) matrix of a 1-D Gaussian smoothing with zero padding: the same weights as
+    ``scipy.ndimage.gaussian_filter1d(..., mode="constant")`` (radius 4σ, normalised)."""
+    r = int(4.0 * sigma + 0.5)
+    k = np.arange(-r, r + 1)
+    w = np.exp(-0.5 * (k / sigma) ** 2)
+    w /= w.sum()
+    i = np.arange(m)
+    d = i[None, :] - i[:, None]                         # column − row
+    A = np.zeros((m, m))
+    near = np.abs(d) <= r
+    A[near] = w[d[near] + r]
+    return A
+
+
+def _smooth_filter(values: np.ndarray, mask: np.ndarray, *, rate: float, spatial_sigma: float,
+                   cutoff_hz: float | None) -> np.ndarray:
+    """The linear part of :func:`condition`: mask-normalised spatial smoothing, then the
+    temporal low-pass; (n, rows, cols), 0 outside the mask."""
+    from .signal import lowpass
+    # smoothing and filtering in single precision (a film's own resolution is far coarser;
+    # half the memory traffic)
+    x = np.where(mask, np.asarray(values, np.float32), np.float32(0))
+    n, R, C = x.shape
+    if spatial_sigma > 0:
+        # separable Gaussian as two small matrix products (one BLAS call each, 5× faster than
+        # ndimage's line-by-line filter on 60 × 20 frames); divided by the smoothed mask so the
+        # insole's edge is not darkened, and zero outside the insole
+        Ar = _band(R, spatial_sigma).astype(np.float32)
+        Ac = _band(C, spatial_sigma).astype(np.float32)
+        w = Ar @ mask.astype(np.float32) @ Ac.T
+        inv = np.where(mask & (w > 1e-9), 1.0 / np.where(w > 1e-9, w, 1.0), 0.0).astype(np.float32)
+        x = np.matmul(Ar, (x.reshape(-1, C) @ Ac.T).reshape(n, R, C))
+        x *= inv
+    if cutoff_hz is not None and cutoff_hz < 0.5 * rate:
+        x = lowpass(x.reshape(n, -1), rate=rate, cutoff=cutoff_hz).reshape(n, R, C)
+    return x
+
+
+def _floored(x: np.ndarray, noise_floor: float) -> np.ndarray:
+    """``x`` as float64 with values below ``noise_floor`` (and NaN) set to 0; float64 input is
+    floored in place (the callers pass arrays of their own)."""
+    out = np.asarray(x, float)
+    out[~(out >= noise_floor)] = 0.0                       # NaN too
+    return out
+
+
 def condition(values: np.ndarray, mask: np.ndarray, *, rate: float, spatial_sigma: float = 0.5,
               cutoff_hz: float | None = 10.0, noise_floor: float = 1000.0, new_rate: float | None = None,
               t0: float = 0.0, new_t0: float | None = None, n_out: int | None = None) -> np.ndarray:
@@ -61,29 +108,18 @@ def condition(values: np.ndarray, mask: np.ndarray, *, rate: float, spatial_sigm
         resolution: without it a nearly unloaded frame's 1 %-of-maximum level joins everything)
     new_rate, new_t0, n_out : the output grid (film clock); None: the film's own frames
     """
-    from scipy.ndimage import gaussian_filter
-    from .signal import lowpass, resample
-    # smoothing and filtering in single precision (a film's own resolution is far coarser;
-    # half the memory traffic), resampling and everything after in double
-    x = np.where(mask, np.asarray(values, np.float32), np.float32(0))
-    if spatial_sigma > 0:
-        # mask-normalised smoothing; only the insole's sensels are kept, so divide those alone
-        w = gaussian_filter(mask.astype(np.float32), spatial_sigma, mode="constant")[mask]
-        inside = gaussian_filter(x, (0, spatial_sigma, spatial_sigma), mode="constant")[:, mask]
-        inside /= np.where(w > 1e-9, w, np.inf)
-    else:
-        inside = x[:, mask]                               # (n, sensels): only the insole's
-    del x
-    if cutoff_hz is not None and cutoff_hz < 0.5 * rate:
-        inside = lowpass(inside, rate=rate, cutoff=cutoff_hz)
-    inside = np.asarray(inside, float)
+    lin = _smooth_filter(values, mask, rate=rate, spatial_sigma=spatial_sigma, cutoff_hz=cutoff_hz)
     if new_rate is not None:
-        inside = resample(inside, rate=rate, new_rate=new_rate, t0=t0, new_t0=new_t0, n_out=n_out)
-        np.nan_to_num(inside, copy=False)                 # outside the film's span
-    inside[~(inside >= noise_floor)] = 0.0                 # NaN too
-    out = np.zeros((inside.shape[0],) + mask.shape)
-    out[:, mask] = inside
-    return out
+        lin = _resampled(lin, rate=rate, new_rate=new_rate, t0=t0, new_t0=new_t0, n_out=n_out)
+    return _floored(lin, noise_floor)
+
+
+def _resampled(x: np.ndarray, *, rate, new_rate, t0, new_t0, n_out) -> np.ndarray:
+    from .signal import resample
+    n, R, C = x.shape
+    y = resample(x.reshape(n, -1), rate=rate, new_rate=new_rate, t0=t0, new_t0=new_t0, n_out=n_out)
+    np.nan_to_num(y, copy=False)                            # outside the film's span
+    return y.reshape(len(y), R, C)
 
 
 def film_lag(total: np.ndarray, fz: np.ndarray, *, rate: float, max_lag: float = 0.5) -> tuple[float, float]:
@@ -186,22 +222,29 @@ def trial_regions(values: np.ndarray, *, fraction: float = REGION_FRACTION, min_
     image would not do: it joins the hallux and the lesser toes, loaded together at different
     levels.) Trial regions carrying less than ``min_share`` of the trial's summed force (a few
     sensels flickering at the threshold) are dropped. Numbered by decreasing summed force."""
+    from scipy import ndimage
     from scipy.sparse import coo_matrix
     from scipy.sparse.csgraph import connected_components
-    v = np.asarray(values, float)
-    lab, count = regions(v, fraction=fraction)
+    v = np.asarray(values)
     n, R, C = v.shape
-    offset = np.r_[0, np.cumsum(count)[:-1]]
-    K = int(count.sum())
+    flat = v.reshape(n, -1)
+    peak = flat.max(axis=1)
+    # each frame's regions as in `regions` (an unloaded frame has none), but without their
+    # renumbering by peak: the labels of one 3-D labelling that never joins frames are already
+    # one id per frame region, which is all the joining needs
+    on = ((flat >= fraction * peak[:, None]) & (flat > 0))[peak > 0]
+    structure = np.zeros((3, 3, 3), bool)
+    structure[1] = True
+    lab, K = ndimage.label(on.reshape(-1, R, C), structure=structure)
     if K == 0:
         return np.zeros((R, C), int)
-    f_idx, r_idx, c_idx = np.nonzero(lab)
-    node = offset[f_idx] + lab[f_idx, r_idx, c_idx] - 1                 # frame region id
-    sensel = K + r_idx * C + c_idx
-    g = coo_matrix((np.ones(len(node)), (node, sensel)), shape=(K + R * C, K + R * C))
+    idx = np.flatnonzero(lab)
+    node = lab.ravel()[idx] - 1                                       # frame region id
+    cell = idx % (R * C)
+    g = coo_matrix((np.ones(len(node)), (node, K + cell)), shape=(K + R * C, K + R * C))
     _, comp = connected_components(g, directed=False)
     used = np.zeros(R * C, bool)
-    used[r_idx * C + c_idx] = True
+    used[cell] = True
     smap = np.where(used, comp[K:], -1).reshape(R, C)
     load = v.sum(axis=0)
     ids = [c for c in np.unique(smap) if c >= 0]
@@ -562,8 +605,11 @@ def contact_elements(trial, wrenches, calibration=None, joint_centres=None, *, s
         if not (wrenches.measured[side].any()):
             return None
         area = float(np.prod(film.pitch))
-        raw = condition(film.values, film.mask, rate=film.rate, spatial_sigma=spatial_sigma, cutoff_hz=cutoff_hz,
-                        noise_floor=noise_floor_pa)
+        # the linear part of the conditioning once: floored at the film rate for the lag,
+        # resampled onto the marker frames and floored for everything after (as `condition`)
+        lin = _smooth_filter(film.values, film.mask, rate=film.rate, spatial_sigma=spatial_sigma,
+                             cutoff_hz=cutoff_hz)
+        raw = _floored(lin, noise_floor_pa)
         # the plate force at the film rate, from the capture start, for the lag search
         grid = time[0] + np.arange(int((time[-1] - time[0]) * film.rate) + 1) / film.rate
         fz_f = np.interp(grid, time, fz_m)
@@ -574,9 +620,9 @@ def contact_elements(trial, wrenches, calibration=None, joint_centres=None, *, s
         t_end = film.start_time + (film.n_frames - 1) / film.rate
         offset = time[0] - film.start_time - found          # capture time = film time + offset
         # resample onto the marker frames: capture time t ↔ film time t − offset
-        vals = condition(film.values, film.mask, rate=film.rate, spatial_sigma=spatial_sigma, cutoff_hz=cutoff_hz,
-                         noise_floor=noise_floor_pa, new_rate=1.0 / np.median(np.diff(time)), t0=film.start_time,
-                         new_t0=time[0] - offset, n_out=len(time))
+        vals = _floored(_resampled(lin, rate=film.rate, new_rate=1.0 / np.median(np.diff(time)),
+                                   t0=film.start_time, new_t0=time[0] - offset, n_out=len(time)), noise_floor_pa)
+        del lin, raw
         measured = wrenches.measured[side]
         # calibrate to the plate's own (unfiltered) force: the film is filtered on its own
         from .forceplates import foot_wrenches

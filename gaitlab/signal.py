@@ -141,13 +141,17 @@ def lowpass(x: np.ndarray, *, rate: float, cutoff: float, order: int = 2, axis: 
     sos = butter(order, fc / (rate / 2), output="sos")
     moved = np.moveaxis(x, axis, 0)
     flat = moved.reshape(moved.shape[0], -1)
-    out = np.full_like(flat, np.nan)
     filled = np.zeros(flat.shape[1], int)
     left = np.zeros(flat.shape[1], int)
-    limit = int(round(max_gap * rate))
-    t = np.arange(flat.shape[0])
     padlen = 3 * (2 * order + 1)
     nan_cols = np.isnan(flat).any(axis=0)
+    if not nan_cols.any() and flat.shape[0] > padlen:
+        # no gaps anywhere: one call on the data as laid out, without the gathering copies
+        res = np.moveaxis(sosfiltfilt(sos, flat, axis=0).astype(x.dtype, copy=False).reshape(moved.shape), 0, axis)
+        return (res, FilterReport(filled=filled, left_nan=left)) if return_report else res
+    out = np.full_like(flat, np.nan)
+    limit = int(round(max_gap * rate))
+    t = np.arange(flat.shape[0])
     # columns without gaps: one vectorised call
     full = ~nan_cols
     if full.any() and flat.shape[0] > padlen:

@@ -50,6 +50,65 @@ def test_regions_equal_plain_bfs(walk):
         assert np.array_equal(lab2[k], bfs_regions(noisy[k]))
 
 
+def _plain_trial_regions(values, min_share=0.01):
+    """Reference for `trial_regions`: each frame's plain BFS regions, joined across frames
+    wherever two share a sensel (a plain union–find), small ones dropped, by decreasing load."""
+    n, R, C = values.shape
+    parent = list(range(R * C))
+
+    def find(a):
+        while parent[a] != a:
+            parent[a] = parent[parent[a]]
+            a = parent[a]
+        return a
+    used = np.zeros(R * C, bool)
+    for k in range(n):
+        lab = bfs_regions(values[k]).ravel()
+        for j in range(1, lab.max() + 1):
+            cells = np.flatnonzero(lab == j)
+            used[cells] = True
+            for c in cells[1:]:
+                parent[find(c)] = find(cells[0])
+    root = np.array([find(c) if used[c] else -1 for c in range(R * C)])
+    load = values.sum(axis=0).ravel()
+    total = load[root >= 0].sum()
+    groups = [g for g in set(root) - {-1} if load[root == g].sum() >= min_share * total]
+    out = np.zeros(R * C, int)
+    for k, g in enumerate(sorted(groups, key=lambda g: -load[root == g].sum()), start=1):
+        out[root == g] = k
+    return out.reshape(R, C)
+
+
+def test_trial_regions_equal_frame_bfs_joined(walk):
+    """The whole-trial regions (one labelling, one graph) equal each frame's plain BFS regions
+    joined across frames by shared sensels — on the synthetic film and on gamma noise."""
+    t, _ = walk
+    f = t.pressure["left"]
+    v = condition(f.values, f.mask, rate=f.rate)
+    assert np.array_equal(trial_regions(v), _plain_trial_regions(v))
+    noisy = np.random.default_rng(2).gamma(0.3, 1e4, (8, 30, 12))
+    noisy[3] = 0.0                                       # an unloaded frame
+    assert np.array_equal(trial_regions(noisy), _plain_trial_regions(noisy))
+
+
+def test_spatial_smoothing_equals_ndimage():
+    """The separable matrix form of the smoothing equals scipy.ndimage's Gaussian (σ 0.5
+    sensel, zero padding) normalised by the smoothed mask, to float32 rounding (1e-6 of the
+    range); sensels outside the mask stay 0."""
+    from scipy.ndimage import gaussian_filter
+    rng = np.random.default_rng(4)
+    mask = np.zeros((60, 20), bool)
+    mask[3:57, 2:18] = True
+    mask[40:50, 2:6] = False                              # a notch, as an insole's outline has
+    vals = rng.gamma(1.0, 5e4, (40, 60, 20))
+    x = np.where(mask, vals, 0.0)
+    w = gaussian_filter(mask.astype(float), 0.5, mode="constant")
+    ref = np.where(mask, gaussian_filter(x, (0, 0.5, 0.5), mode="constant") / np.where(mask, w, 1.0), 0.0)
+    got = condition(vals, mask, rate=100.0, cutoff_hz=None, noise_floor=-np.inf)
+    assert np.abs(got - ref).max() < 1e-6 * ref.max()
+    assert np.all(got[:, ~mask] == 0)
+
+
 def test_film_synchronised_calibrated_and_cut(walk, folder):
     """Default noise: the film's lag within one motion-capture frame of the truth (issue); the
     median raw/plate ratio within 1 % of the film's gain; calibrated totals equal the foot's
