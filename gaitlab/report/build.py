@@ -116,11 +116,14 @@ def _curves(cycles, kinds: set) -> dict:
 
 
 def _style(ax, size: float = 7) -> None:
-    """Small tick labels, at most four on y and six on x: text is most of a figure's drawing time."""
-    from matplotlib.ticker import MaxNLocator
+    """A gait-cycle axis: 0–100 % ticked every 25 %, at most four intervals on y, small labels.
+    Ticks are most of a figure's drawing time (each is two marker lines and two texts), and an
+    unbounded x axis would make eight of them, two outside the view."""
+    from matplotlib.ticker import FixedLocator, MaxNLocator
     ax.tick_params(labelsize=size)
+    ax.set_xlim(0, 100)
+    ax.xaxis.set_major_locator(FixedLocator([0, 25, 50, 75, 100]))
     ax.yaxis.set_major_locator(MaxNLocator(4))
-    ax.xaxis.set_major_locator(MaxNLocator(6))
 
 
 def _mean_sd_curves(ax, curves, var: str) -> None:
@@ -219,9 +222,8 @@ def _wbam_paint(fig, curves, bounds):
                         ha="center", va="bottom", fontsize=5.5, color="#555")
         _mean_sd_curves(ax, curves, f"wbam_{plane}")
         ax.set_title(f"H {plane}", fontsize=8, pad=9)
-        ax.set_xlim(0, 100)
         ax.set_xlabel("% gait cycle (from that side's strike)", fontsize=7)
-        ax.tick_params(labelsize=7)
+        _style(ax)
     axes[0, 0].legend(fontsize=6.5, loc="lower left")
     fig.subplots_adjust(left=0.07, right=0.98, bottom=0.17, top=0.82, wspace=0.28)
 
@@ -258,7 +260,7 @@ def _placement_paint(fig, steps, paths):
     ax.plot([0], [0], "s", color="k", ms=4)
     ax.set_xlabel("forward from the trailing foot's placement (m)", fontsize=7)
     ax.set_ylabel("toward the leading foot (m)", fontsize=7)
-    ax.set_title("COM (grey), net COP, limits (-- sagittal, ·· frontal), placements (●)", fontsize=7)
+    ax.set_title("COM (grey), net COP, limits (-- sagittal, ·· frontal), placements (circles)", fontsize=7)
     ax.tick_params(labelsize=7)
     k = np.arange(1, len(steps) + 1)
     ref = [_f(s.get("reference_cop_x_m")) for s in steps]

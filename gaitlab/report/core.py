@@ -128,9 +128,10 @@ class Report:
                         import matplotlib
                         matplotlib.use("Agg")
                         from matplotlib.figure import Figure
-                        fig = Figure(figsize=(PAGE_W, height))
-                        figure(fig)
-                        fig.savefig(buf, format="png", dpi=90)
+                        with matplotlib.rc_context(_RC):
+                            fig = Figure(figsize=(PAGE_W, height))
+                            figure(fig)
+                            fig.savefig(buf, format="png", dpi=90)
                     else:
                         figure.savefig(buf, format="png", dpi=90)
                     data = base64.b64encode(buf.getvalue()).decode("ascii")
@@ -158,12 +159,12 @@ class Report:
         path = Path(path)
         tmp = path.with_name(path.name + ".tmp")
         W, H = PAGE_W, PAGE_H
-        with matplotlib.rc_context({"pdf.fonttype": 42}), PdfPages(tmp) as pdf:
+        with matplotlib.rc_context(_RC_PDF), PdfPages(tmp) as pdf:
             page = {"fig": None, "y": 0.0}
 
             def new_page():
                 if page["fig"] is not None:
-                    pdf.savefig(page["fig"])
+                    _save_page(pdf, page["fig"])
                     plt.close(page["fig"])
                 page["fig"] = plt.figure(figsize=(W, H))
                 page["y"] = 0.95
@@ -171,7 +172,7 @@ class Report:
             def line(text, *, size=8.5, weight="normal", family="sans-serif", color="#222"):
                 if page["fig"] is None or page["y"] < 0.05:
                     new_page()
-                page["fig"].text(0.06, page["y"], text, fontsize=size, weight=weight, family=family,
+                page["fig"].text(0.06, page["y"], _ascii(text), fontsize=size, weight=weight, family=family,
                                  color=color, va="top")
                 page["y"] -= (size + 3.5) / 72 / H
 
@@ -185,7 +186,7 @@ class Report:
                         new_page()
                     n = max(1, int((page["y"] - 0.05) / step))
                     chunk = lines[i:i + n]
-                    page["fig"].text(0.06, page["y"], "\n".join(chunk), fontsize=size, family=family,
+                    page["fig"].text(0.06, page["y"], _ascii("\n".join(chunk)), fontsize=size, family=family,
                                      color=color, va="top", linespacing=(size + 3.5) / size / 1.2)
                     page["y"] -= step * len(chunk)
                     i += len(chunk)
@@ -211,7 +212,8 @@ class Report:
                             line(chunk)
                     elif it.kind == "table":
                         cols, rows = it.payload
-                        cells = [[_cell(v)[0] for v in r] for r in rows]
+                        cells = [[_ascii(_cell(v)[0]) for v in r] for r in rows]      # widths as printed
+                        cols = [_ascii(str(c)) for c in cols]
                         width = [min(28, max([len(str(c))] + [len(r[k]) for r in cells if k < len(r)]))
                                  for k, c in enumerate(cols)]
                         fmt = lambda vals: "  ".join(str(v)[:w].ljust(w) for v, w in zip(vals, width))  # noqa: E731
@@ -240,20 +242,45 @@ class Report:
                             page["y"] -= 0.006
                             continue
                         if page["fig"] is not None:
-                            pdf.savefig(page["fig"])
+                            _save_page(pdf, page["fig"])
                             plt.close(page["fig"])
                             page["fig"] = None
                         figure.suptitle("\n".join(_wrap(f"{s.title}: {it.caption}", 100)), fontsize=8.5,
                                         x=0.02, ha="left", y=0.995, va="top")
-                        pdf.savefig(figure)
+                        _save_page(pdf, figure)
             if page["fig"] is not None:
-                pdf.savefig(page["fig"])
+                _save_page(pdf, page["fig"])
                 plt.close(page["fig"])
         os.replace(tmp, path)
         return path
 
 
 PAGE_W, PAGE_H = 8.27, 11.69          # A4, inches
+
+#: matplotlib settings of both renderings: titles at a fixed height above their axes (the
+#: automatic placement measures every axis' tick labels again: a tenth of the drawing time)
+_RC = {"axes.titley": 1.0}
+#: and of the PDF: TrueType fonts, ASCII minus signs. Glyphs beyond Latin-1 make the PDF
+#: backend embed a second subset of their font (each subset costs about 0.1 s to write), so
+#: the few such characters the report uses are written in ASCII on its pages (see `_ascii`)
+_RC_PDF = {**_RC, "pdf.fonttype": 42, "axes.unicode_minus": False}
+_ASCII = str.maketrans({"\u2014": "-", "\u2013": "-", "\u2212": "-", "\u2026": "...", "\u2192": "->",
+                        "\u2264": "<=", "\u2265": ">=", "\u221a": "sqrt"})
+
+
+def _ascii(text: str) -> str:
+    return text.translate(_ASCII)
+
+
+def _save_page(pdf, fig) -> None:
+    """One page into the PDF. Where matplotlib shapes text (3.11+, HarfBuzz), ligatures are
+    turned off first: a ligature glyph has no code point of its own, so the first "fi" made the
+    backend embed a second subset of the font."""
+    from matplotlib.text import Text
+    if hasattr(Text, "set_fontfeatures"):
+        for t in fig.findobj(Text):
+            t.set_fontfeatures(["-liga"])
+    pdf.savefig(fig)
 
 
 def _wrap(text: str, width: int) -> list[str]:
