@@ -262,6 +262,70 @@ CLUSTER_LOWER = {
     "forearm_r": ("RFA1", "RFA2", "RFA3", "RWRA", "RWRB", "RFIN"),
     "head": ("LFHD", "RFHD", "LBHD", "RBHD"),
 }
+#: The IOR full-body marker set (ISB landmark names, as Qualisys' gait models label them:
+#: L_IAS, CV7, L_FLE, ...), read as the cluster model's landmarks: cluster13 name → IOR
+#: marker, or the two IOR markers whose midpoint stands in for it ({S} = L or R). The PSIS
+#: midpoint is the sacrum; the first and fifth metatarsal heads' midpoint the toe marker
+#: (Plug-in Gait's TOE lies between them, on the second); the second and fifth metacarpal
+#: heads' midpoint the hand's end.
+IOR_LANDMARKS = {
+    "LASI": "L_IAS", "RASI": "R_IAS", "LPSI": "L_IPS", "RPSI": "R_IPS", "SACR": ("L_IPS", "R_IPS"),
+    "C7": "CV7", "T10": "TV8", "CLAV": "SNJ", "STRN": "SXS",
+    "{S}KNE": "{S}_FLE", "{S}KNM": "{S}_FME", "{S}ANK": "{S}_FAL", "{S}ANM": "{S}_TAM",
+    "{S}HEE": "{S}_FCC", "{S}MT1": "{S}_FM1", "{S}MT5": "{S}_FM5", "{S}TOE": ("{S}_FM1", "{S}_FM5"),
+    "{S}SHO": "{S}_SAJ", "{S}ELB": "{S}_HLE", "{S}ELM": "{S}_HME", "{S}WRA": "{S}_RSP", "{S}WRB": "{S}_UHE",
+    "{S}FIN": ("{S}_HM2", "{S}_HM5"), "{S}FHD": "{S}_HDF", "{S}BHD": "{S}_HDB",
+}
+#: the IOR set's technical clusters (rigid within 1–5 mm over the Qualisys walk): the
+#: landmarks under their cluster13 names plus the wands and bony points that only track
+IOR_CLUSTERS = {
+    "pelvis": ("LASI", "RASI", "LPSI", "RPSI"),
+    "thigh_l": ("L_FTC", "L_WAND1", "LKNE", "LKNM"), "thigh_r": ("R_FTC", "R_WAND1", "RKNE", "RKNM"),
+    "shank_l": ("L_FAX", "L_TTC", "L_WAND2", "LANK", "LANM"), "shank_r": ("R_FAX", "R_TTC", "R_WAND2", "RANK", "RANM"),
+    "foot_l": ("LHEE", "LMT1", "LMT5", "LTOE"), "foot_r": ("RHEE", "RMT1", "RMT5", "RTOE"),
+    "trunk": ("C7", "T10", "CLAV", "STRN", "R_SCAP"),
+    "upper_arm_l": ("L_WAND3", "LELB", "LELM"), "upper_arm_r": ("R_WAND3", "RELB", "RELM"),
+    "forearm_l": ("L_WAND4", "LWRA", "LWRB"), "forearm_r": ("R_WAND4", "RWRA", "RWRB"),
+    "head": ("LFHD", "RFHD", "LBHD", "RBHD"),
+}
+
+
+def _ior_sources() -> dict:
+    out = {}
+    for name, src in IOR_LANDMARKS.items():
+        for S in (("L", "R") if "{S}" in name else ("",)):
+            key = name.replace("{S}", S)
+            out[key] = tuple(x.replace("{S}", S) for x in src) if isinstance(src, tuple) else src.replace("{S}", S)
+    return out
+
+
+def is_ior(markers) -> bool:
+    """Whether ``markers`` carry the whole IOR full-body set (every marker of
+    :data:`IOR_LANDMARKS` and :data:`IOR_CLUSTERS`)."""
+    need = set()
+    for name, src in _ior_sources().items():
+        need.update(src if isinstance(src, tuple) else (src,))
+    for labels in IOR_CLUSTERS.values():
+        need.update(m for m in labels if "_" in m)          # the IOR names (cluster13 names have none)
+    return all(m in markers for m in need)
+
+
+def ior_landmarks(markers):
+    """``markers`` with the cluster model's landmark names added for an IOR full-body set
+    (:data:`IOR_LANDMARKS`; the IOR markers themselves are kept), so that the cluster model
+    (:func:`cluster_lower_body`, :func:`inertial_model`) runs on it. A new Markers; the input
+    unchanged. Markers without the IOR set, or that already have the names, come back as they are."""
+    from .trial import Markers
+    if not is_ior(markers):
+        return markers
+    add = {k: v for k, v in _ior_sources().items() if k not in markers}
+    if not add:
+        return markers
+    cols = [0.5 * (markers[v[0]] + markers[v[1]]) if isinstance(v, tuple) else markers[v] for v in add.values()]
+    pos = np.concatenate([markers.positions, np.stack(cols, axis=1)], axis=1)
+    return Markers(markers.labels + tuple(add), pos, markers.rate, markers.first_frame)
+
+
 #: shoulder centre below the acromion marker when SCoRE is ill-conditioned (m, along the
 #: trunk's z axis; Plug-in Gait uses the marker radius plus an offset of this order)
 SHOULDER_BELOW_ACROMION = 0.035

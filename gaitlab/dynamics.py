@@ -419,8 +419,9 @@ def joint_loads(trial, filtered_markers, joint_centres, wrenches, gait_events, *
         from dataclasses import replace
         from .signal import lowpass
         raw = trial.markers
-        mk = replace(raw, positions=lowpass(raw.positions, rate=raw.rate, cutoff=cutoff_hz,
-                                            max_gap=filtered_markers.max_gap_s))
+        from .body import ior_landmarks
+        mk = ior_landmarks(replace(raw, positions=lowpass(raw.positions, rate=raw.rate, cutoff=cutoff_hz,
+                                                          max_gap=filtered_markers.max_gap_s)))
         P = joint_centres.refit(mk)
     if cutoff_hz is not None and cutoff_hz != wrenches.cutoff_hz:
         wrenches = foot_wrenches(trial.force_plates, mk, cutoff_hz=cutoff_hz, contacts=wrenches.contacts)

@@ -293,15 +293,18 @@ class JointCentres:
 
 
 def _pick_model(markers, model: str) -> str:
-    from .body import PIG_LOWER
+    from .body import PIG_LOWER, is_ior
     if model != "auto":
         return model
     if all(m in markers for m in ("LTH1", "LTH2", "LTH3", "LSK1", "LSK2", "LSK3", "LKNM", "LANM")):
         return "cluster13"
+    if is_ior(markers):
+        return "ior"
     if all(m in markers for m in PIG_LOWER):
         return "pig_lower"
     raise ValueError("no body model fits these markers: expected the cluster13 marker set of the "
-                     "synthetic lab or the Plug-in Gait lower-body set (LASI RASI SACR THI KNE TIB ANK HEE TOE)")
+                     "synthetic lab, the IOR full-body set (L_IAS, CV7, L_FLE, ...) or the Plug-in Gait "
+                     "lower-body set (LASI RASI SACR THI KNE TIB ANK HEE TOE)")
 
 
 def joint_centres(trial, filtered_markers, segment_poses, calibration=None, *, model: str = "auto",
@@ -312,6 +315,8 @@ def joint_centres(trial, filtered_markers, segment_poses, calibration=None, *, m
     ``cluster13``: hips (and shoulders) from the session's functional trials (``calibration``)
     when it has them, else by SCoRE over this trial when its motion allows, else by regression;
     knees and ankles at the epicondyle/malleolus midpoints; frames from the landmarks.
+    ``ior``: the IOR full-body set read as the cluster model (:data:`gaitlab.body.IOR_LANDMARKS`;
+    the ``filtered_markers`` stage adds the landmark names), the same centres and frames.
     """
     from .body import pig_lower_body, cluster_lower_body
     mk = filtered_markers.markers

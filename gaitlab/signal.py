@@ -283,16 +283,20 @@ class FilteredMarkers:
     def metrics(self) -> list[dict]:
         """``marker_filled_fraction``: marker samples bridged by spline for the filter;
         ``marker_gap_left_fraction``: samples in gaps longer than the limit, left NaN."""
-        n = self.markers.positions.shape[0] * max(self.markers.positions.shape[1], 1)
-        frac = lambda a: float(a.sum() / 3 / n) if n else 0.0  # noqa: E731  (3 coordinates)
+        # over the measured markers' coordinates (the report's channels; landmarks derived
+        # from them, e.g. for the IOR set, are not counted)
+        n = self.markers.positions.shape[0] * len(self.report.filled)
+        frac = lambda a: float(a.sum() / n) if n else 0.0  # noqa: E731
         return [dict(metric="marker_filled_fraction", unit="1", value=frac(self.report.filled)),
                 dict(metric="marker_gap_left_fraction", unit="1", value=frac(self.report.left_nan))]
 
 
 def filtered_markers(trial, *, cutoff_hz: float = 6.0, max_gap_s: float = 0.1) -> FilteredMarkers:
     """Stage: zero-lag low-pass of every marker (gaps up to ``max_gap_s`` bridged for the filter
-    only; longer gaps stay NaN)."""
+    only; longer gaps stay NaN). An IOR full-body marker set also gets the cluster model's
+    landmark names (:func:`gaitlab.body.ior_landmarks`), which every later stage uses."""
     from dataclasses import replace
+    from .body import ior_landmarks
     m = trial.markers
     pos, rep = lowpass(m.positions, rate=m.rate, cutoff=cutoff_hz, max_gap=max_gap_s, return_report=True)
-    return FilteredMarkers(replace(m, positions=pos), cutoff_hz, rep, max_gap_s)
+    return FilteredMarkers(ior_landmarks(replace(m, positions=pos)), cutoff_hz, rep, max_gap_s)

@@ -219,13 +219,21 @@ def segment_poses(trial, filtered_markers, calibration=None, *, model: str = "au
     ``cluster13`` (the synthetic lab's set): every segment tracked by all its markers, the
     cluster geometry taken from the session's static trial (``calibration``) or, without one,
     from this trial (:func:`gaitlab.body.cluster_shape`).
+    ``ior`` (the IOR full-body set): its own clusters (:data:`gaitlab.body.IOR_CLUSTERS`), the
+    geometry from this trial.
     ``pig_lower`` has no clusters (its frames are built from markers in each frame by the
     ``joint_centres`` stage): an empty result.
     """
-    from .body import CLUSTER_LOWER, cluster_shape
+    from .body import CLUSTER_LOWER, IOR_CLUSTERS, cluster_shape
     from .joints import _pick_model
     mk = filtered_markers.markers
     name = _pick_model(mk, model)
+    if name == "ior":
+        # the IOR set's clusters, their geometry from this trial (a session calibration holds
+        # cluster13 references only)
+        refs = {s: dict(zip(labels, cluster_shape(mk, labels)))
+                for s, labels in IOR_CLUSTERS.items() if all(m in mk for m in labels)}
+        return track(mk, refs, outlier=outlier_mm * 1e-3)
     if name != "cluster13":
         n = mk.n_frames
         return SegmentPoses((), np.zeros((n, 0, 3, 3)), np.zeros((n, 0, 3)), np.zeros((n, 0)), {}, mk, mk.rate)

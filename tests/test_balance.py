@@ -243,28 +243,93 @@ def test_rolling_radius_of_a_circle():
     assert abs(r - 0.3) < 1e-12 and res < 1e-12
 
 
+#: the synthetic lab's markers under IOR full-body names (Qualisys' naming), for the ``ior`` model
+_AS_IOR = {"L_IAS": "LASI", "R_IAS": "RASI", "L_IPS": "LPSI", "R_IPS": "RPSI", "CV7": "C7", "TV8": "T10",
+           "SNJ": "CLAV", "SXS": "STRN", "R_SCAP": "RBAK"}
+for _S in "LR":
+    _AS_IOR.update({f"{_S}_{a}": f"{_S}{b}" for a, b in (
+        ("SAJ", "SHO"), ("HDF", "FHD"), ("HDB", "BHD"), ("FTC", "TH1"), ("WAND1", "TH2"), ("FLE", "KNE"),
+        ("FME", "KNM"), ("FAX", "SK1"), ("TTC", "SK2"), ("WAND2", "SK3"), ("FAL", "ANK"), ("TAM", "ANM"),
+        ("FCC", "HEE"), ("FM1", "MT1"), ("FM5", "MT5"), ("WAND3", "UA1"), ("HLE", "ELB"), ("HME", "ELM"),
+        ("WAND4", "FA1"), ("RSP", "WRA"), ("UHE", "WRB"), ("HM2", "FIN"), ("HM5", "FIN"))})
+
+
+def test_ior_marker_set_on_the_synthetic_walk(session):
+    """The synthetic walk relabelled with the IOR full-body names (and only those: no sacrum,
+    toe or hand-end marker, which the model builds as midpoints) is tracked by the ``ior``
+    model without a session calibration; its whole-body H gives per-cycle WBAM ranges within
+    5 % of the truth's (the issue's figure for default noise), kinetics at 10 Hz as in the
+    test above, and the momentum balance holds as well as with the lab's own marker set
+    (within 0.1 N·m/kg RMS of it)."""
+    from gaitlab.trial import Markers
+    z, meta = _truth(session, "walk01")
+    t = gaitlab.read_trial(session / "walk01.c3d", kind="walk")
+    s = meta["subject"]
+    t = replace(t, subject=replace(t.subject, mass=s["mass_kg"], height=s["height_m"], sex=s["sex"]))
+    mk = t.markers
+    ior = Markers(tuple(_AS_IOR), np.stack([mk[v] for v in _AS_IOR.values()], axis=1), mk.rate, mk.first_frame)
+    rows = {}
+    for name, trial in (("cluster13", t), ("ior", replace(t, markers=ior))):
+        fm = filtered_markers(trial)
+        w = wrenches(trial, fm)
+        g = gait_events(trial, fm, w)
+        jc = joint_centres(trial, fm, segment_poses(trial, fm))
+        assert jc.model == name
+        jl = joint_loads(trial, fm, jc, w, g, cutoff_hz=10.0)
+        b = balance_metrics(trial, fm, w, g, jl, joint_angles(trial, jc, g))
+        rows[name] = ({(r.get("side", ""), r.get("cycle", ""), r["metric"]): r["value"] for r in b.metrics()}, g)
+    m, h = s["mass_kg"], s["height_m"]
+    Ht = z["H"] / (m * h * np.sqrt(9.81 * h))
+    r_ior, g = rows["ior"]
+    errs = []
+    for (side, c, metric), v in r_ior.items():
+        if metric.startswith("wbam_range_"):
+            k = {"frontal": 0, "sagittal": 1, "transverse": 2}[metric.rsplit("_", 1)[1]]
+            fs = g.events.of("foot_strike", side)
+            sel = (z["time"] >= fs[c - 1]) & (z["time"] <= fs[c])
+            errs.append(v / np.ptp(Ht[sel, k]) - 1)
+    mb = {n: r[0][("", "", "momentum_balance_rms")] for n, r in rows.items()}
+    print("IOR set: WBAM range errors (%)", np.round(100 * np.array(errs), 1), "momentum balance RMS", mb)
+    assert len(errs) >= 12 and np.abs(errs).max() < 0.05
+    assert mb["ior"] < mb["cluster13"] + 0.1
+
+
 @pytest.mark.shared_data
 def test_real_files_rcof_and_margins(data):
-    """gait-raw.c3d and the Qualisys file: loading RCOF peaks between 0.1 and 0.35 (issue);
-    gait-raw's margins of stability are reported (its Plug-in Gait lower-body model has no
-    trunk or arms, so no whole-body H and no placement limits — the stage says so); the
-    Qualisys file, for which gaitlab has no body model, still gets its RCOF (mass estimated
-    from its plates)."""
-    for path, model in ((data / "c3d" / "plugin_gait" / "gait-raw.c3d", True),
-                        (data / "c3d" / "other" / "Qualisys.c3d", False)):
+    """gait-raw.c3d and the Qualisys file: loading RCOF peaks between 0.1 and 0.35 (issue) and
+    margins of stability at every foot strike. gait-raw's Plug-in Gait lower-body model has no
+    trunk or arms (the file labels shoulder, elbow and wrist markers but never sees them), so it
+    gets no whole-body H or placement limits, and the stage says so. The Qualisys file carries
+    the IOR full-body set: whole-body H over its one cycle per side, the momentum balance against
+    its two plates, and the placement limits of its one step with both feet on plates (figures
+    in the note; its body mass is estimated from the plates)."""
+    for path, whole in ((data / "c3d" / "plugin_gait" / "gait-raw.c3d", False),
+                        (data / "c3d" / "other" / "Qualisys.c3d", True)):
         t = gaitlab.read_trial(path)
         fm = filtered_markers(t)
         w = wrenches(t, fm)
         g = gait_events(t, fm, w)
-        jl = joint_loads(t, fm, joint_centres(t, fm, segment_poses(t, fm)), w, g) if model else None
-        b = balance_metrics(t, fm, w, g, jl)
-        load = [r["value"] for r in b.metrics() if r["metric"] == "peak_rcof_loading"]
+        jc = joint_centres(t, fm, segment_poses(t, fm))
+        assert jc.model == ("ior" if whole else "pig_lower")
+        b = balance_metrics(t, fm, w, g, joint_loads(t, fm, jc, w, g))
+        rows = b.metrics()
+        load = [r["value"] for r in rows if r["metric"] == "peak_rcof_loading"]
         print(path.name, "loading RCOF", np.round(load, 3), b.notes)
         assert len(load) == 2 and all(0.1 <= v <= 0.35 for v in load)
-        if model:
-            mos = [r["value"] for r in b.metrics() if r["metric"] in ("mos_ap", "mos_ml")]
-            assert len(mos) >= 4 and all(np.isfinite(mos))
+        mos = [r["value"] for r in rows if r["metric"] in ("mos_ap", "mos_ml")]
+        assert len(mos) >= 4 and all(np.isfinite(mos))
+        if not whole:
             assert "no whole-body H" in b.notes["com"]
+            continue
+        got = {(r.get("side", ""), r["metric"]): r["value"] for r in rows}
+        print({k: round(v, 4) for k, v in got.items() if "wbam_range_" in k[1] or "placement" in k[1]
+               or "momentum" in k[1] or "mos" in k[1]})
+        for side in ("left", "right"):             # normalised ranges of the order of seed 003's
+            for plane in ("sagittal", "frontal", "transverse"):
+                assert 0.005 < got[(side, f"wbam_range_{plane}")] < 0.2
+        assert np.isfinite(got[("", "momentum_balance_rms")])
+        assert 20 < got[("right", "placement_limit_sagittal_pct_stride")] < 100
+        assert np.isfinite(got[("right", "placement_limit_frontal_pct_step_width")])
 
 
 def test_quasi_stiffness_against_truth_moments(session):
