@@ -89,6 +89,24 @@ def _run(session, name, kind, cutoff_hz=None):
     return b, rows, g, jl
 
 
+def test_rcof_noise_free_equals_truth_metrics(tmp_path):
+    """Noise-free lab: every loading and push-off RCOF peak the stage reports (plates read
+    from the file, assigned to the feet, peaks in the stance windows of the detected events)
+    equals the row of ``truth_metrics.csv`` (exact foot loads, exact events) within 0.5 % (issue),
+    same side and cycle numbering."""
+    import csv
+    folder = write_session(tmp_path, seed=5, special_trials=False,
+                           lab=LabConfig(n_walks=1, marker_noise=0.0, plate_noise=0.0, gap_markers=0))
+    truth = {(r["side"], int(r["cycle"]), r["metric"]): float(r["value"])
+             for r in csv.DictReader(open(folder / "truth" / "truth_metrics.csv"))
+             if r["trial"] == "walk01" and r["metric"].startswith("peak_rcof")}
+    _, rows, _, _ = _run(folder, "walk01", "walk")
+    got = {k: v for k, v in rows.items() if k[2].startswith("peak_rcof") and np.isfinite(v)}
+    err = {k: v / truth[k] - 1 for k, v in got.items()}
+    print("RCOF vs truth_metrics (%):", {f"{s} {c} {m[10:]}": round(100 * e, 4) for (s, c, m), e in err.items()})
+    assert len(err) >= 4 and max(abs(e) for e in err.values()) < 0.005
+
+
 def test_walk_against_truth_with_default_noise(session):
     """Default noise, markers and plates low-passed at 10 Hz for the body's dynamics
     (``[joint_loads] cutoff_hz``): per-cycle WBAM ranges within 5 % of the truth's (issue);

@@ -286,6 +286,26 @@ def _spatiotemporal(w: Walk, p: WalkerParams, trial: str, heel_at) -> list[dict]
     return rows
 
 
+def _rcof_truth(w: Walk, mass: float, trial: str, *, threshold_bw: float = 0.1) -> list[dict]:
+    """Exact loading and push-off RCOF peaks of every stance, defined as gaitlab measures them
+    (:func:`gaitlab.balance.rcof_peaks` of the foot's exact ground reaction at the marker
+    times, RCOF where Fz ≥ ``threshold_bw`` of body weight), numbered by the stance's foot
+    strike within the trial as the balance stage numbers them."""
+    from ..balance import rcof, rcof_peaks
+    rows = []
+    for side in ("left", "right"):
+        r = rcof(np.nan_to_num(w.foot_force[side]), threshold=threshold_bw * mass * G)
+        fs, fo = w.events[side]["foot_strike"], w.events[side]["foot_off"]
+        for c, t0 in enumerate(fs, start=1):
+            off = fo[fo > t0]
+            if not off.size or t0 < w.t[0] or off[0] > w.t[-1]:
+                continue
+            lp, pp = rcof_peaks(r, w.t, t0, off[0])
+            rows += [dict(trial=trial, side=side, cycle=c, metric="peak_rcof_loading", value=lp, unit="1"),
+                     dict(trial=trial, side=side, cycle=c, metric="peak_rcof_pushoff", value=pp, unit="1")]
+    return rows
+
+
 def write_session(folder: str | os.PathLike, *, seed: int = 0, treadmill: bool = False,
                   params: WalkerParams | None = None, lab: LabConfig | None = None,
                   subject_id: str = "SYN01", session_id: str | None = None,
@@ -489,6 +509,7 @@ def write_session(folder: str | os.PathLike, *, seed: int = 0, treadmill: bool =
         def heel_at(side, t):
             return heels[(side, float(t))]
         metrics.extend(_spatiotemporal(w, pw, name, heel_at))
+        metrics.extend(_rcof_truth(w, mass, name))
         return w
 
     # several walks at slightly different speeds (cadence kept), as a subject varies
