@@ -299,15 +299,18 @@ def _ior_sources() -> dict:
     return out
 
 
+#: IOR_LANDMARKS with the sides filled in: cluster13 name → IOR marker or pair
+_IOR_SOURCES = _ior_sources()
+#: every IOR marker the model needs: the landmarks' sources and the clusters' own markers
+#: (the IOR names; cluster13 names have no underscore)
+_IOR_NEEDED = frozenset(m for src in _IOR_SOURCES.values() for m in (src if isinstance(src, tuple) else (src,))) \
+    | frozenset(m for labels in IOR_CLUSTERS.values() for m in labels if "_" in m)
+
+
 def is_ior(markers) -> bool:
     """Whether ``markers`` carry the whole IOR full-body set (every marker of
     :data:`IOR_LANDMARKS` and :data:`IOR_CLUSTERS`)."""
-    need = set()
-    for name, src in _ior_sources().items():
-        need.update(src if isinstance(src, tuple) else (src,))
-    for labels in IOR_CLUSTERS.values():
-        need.update(m for m in labels if "_" in m)          # the IOR names (cluster13 names have none)
-    return all(m in markers for m in need)
+    return all(m in markers for m in _IOR_NEEDED)
 
 
 def ior_landmarks(markers):
@@ -318,7 +321,7 @@ def ior_landmarks(markers):
     from .trial import Markers
     if not is_ior(markers):
         return markers
-    add = {k: v for k, v in _ior_sources().items() if k not in markers}
+    add = {k: v for k, v in _IOR_SOURCES.items() if k not in markers}
     if not add:
         return markers
     cols = [0.5 * (markers[v[0]] + markers[v[1]]) if isinstance(v, tuple) else markers[v] for v in add.values()]

@@ -416,12 +416,9 @@ def joint_loads(trial, filtered_markers, joint_centres, wrenches, gait_events, *
     mk = filtered_markers.markers
     P = joint_centres.poses
     if cutoff_hz is not None and cutoff_hz != filtered_markers.cutoff_hz:
-        from dataclasses import replace
-        from .signal import lowpass
-        raw = trial.markers
-        from .body import ior_landmarks
-        mk = ior_landmarks(replace(raw, positions=lowpass(raw.positions, rate=raw.rate, cutoff=cutoff_hz,
-                                                          max_gap=filtered_markers.max_gap_s)))
+        from .signal import filtered_markers as refiltered
+        # the kinematics' own marker stage at this cut-off (IOR landmark names included)
+        mk = refiltered(trial, cutoff_hz=cutoff_hz, max_gap_s=filtered_markers.max_gap_s).markers
         P = joint_centres.refit(mk)
     if cutoff_hz is not None and cutoff_hz != wrenches.cutoff_hz:
         wrenches = foot_wrenches(trial.force_plates, mk, cutoff_hz=cutoff_hz, contacts=wrenches.contacts)

@@ -140,6 +140,23 @@ def calibrate(values: np.ndarray, fz: np.ndarray, *, area: float, threshold: flo
     return values * scale[:, None, None], ratio
 
 
+def _label_frames(v: np.ndarray, fraction: float) -> tuple[np.ndarray, int, np.ndarray]:
+    """One 3-D labelling of the loaded frames of ``v`` (n, rows, cols) with a structure that
+    connects within frames only: sensels ≥ ``fraction`` × their frame's maximum (and > 0),
+    8-connected. Returns (labels (n_loaded, rows, cols), count, indices of the loaded frames);
+    each label is one region of one frame, labels in raster order."""
+    from scipy import ndimage
+    flat = v.reshape(v.shape[0], -1)
+    peak = flat.max(axis=1)
+    live = np.flatnonzero(peak > 0)                # unloaded frames have no regions
+    w = flat[live]
+    on = (w >= (fraction * peak[live])[:, None]) & (w > 0)
+    structure = np.zeros((3, 3, 3), bool)
+    structure[1] = True
+    lab, k = ndimage.label(on.reshape((len(live),) + v.shape[1:]), structure=structure)
+    return lab, int(k), live
+
+
 def regions(values: np.ndarray, *, fraction: float = REGION_FRACTION) -> tuple[np.ndarray, np.ndarray]:
     """Regions of every frame at once: (labels (n, rows, cols) int, 0 = none; count (n,)).
 
@@ -147,22 +164,14 @@ def regions(values: np.ndarray, *, fraction: float = REGION_FRACTION) -> tuple[n
     sensel), as the breadth-first search finds them; a sensel belongs to a region when it is
     ≥ ``fraction`` × the frame's maximum and 8-connected to it. No per-frame Python loop: one
     3D labelling with a structure that connects within frames only."""
-    from scipy import ndimage
     v = np.asarray(values)
     n = v.shape[0]
-    peak = v.reshape(n, -1).max(axis=1)
     out = np.zeros(v.shape, np.int32)
     count = np.zeros(n, int)
-    live = np.flatnonzero(peak > 0)                # unloaded frames have no regions
-    if not live.size:
-        return out, count
-    w = v[live]
-    on = (w >= (fraction * peak[live])[:, None, None]) & (w > 0)
-    structure = np.zeros((3, 3, 3), bool)
-    structure[1] = True
-    lab, k = ndimage.label(on, structure=structure)
+    lab, k, live = _label_frames(v, fraction)
     if k == 0:
         return out, count
+    w = v[live]
     flat = lab.ravel()
     idx = np.flatnonzero(flat)
     lab_on = flat[idx]
@@ -222,20 +231,13 @@ def trial_regions(values: np.ndarray, *, fraction: float = REGION_FRACTION, min_
     image would not do: it joins the hallux and the lesser toes, loaded together at different
     levels.) Trial regions carrying less than ``min_share`` of the trial's summed force (a few
     sensels flickering at the threshold) are dropped. Numbered by decreasing summed force."""
-    from scipy import ndimage
     from scipy.sparse import coo_matrix
     from scipy.sparse.csgraph import connected_components
     v = np.asarray(values)
     n, R, C = v.shape
-    flat = v.reshape(n, -1)
-    peak = flat.max(axis=1)
-    # each frame's regions as in `regions` (an unloaded frame has none), but without their
-    # renumbering by peak: the labels of one 3-D labelling that never joins frames are already
-    # one id per frame region, which is all the joining needs
-    on = ((flat >= fraction * peak[:, None]) & (flat > 0))[peak > 0]
-    structure = np.zeros((3, 3, 3), bool)
-    structure[1] = True
-    lab, K = ndimage.label(on.reshape(-1, R, C), structure=structure)
+    # each frame's regions as `regions` finds them, without its renumbering by peak: one label
+    # per frame region is all the joining needs
+    lab, K, _ = _label_frames(v, fraction)
     if K == 0:
         return np.zeros((R, C), int)
     idx = np.flatnonzero(lab)

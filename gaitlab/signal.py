@@ -145,17 +145,17 @@ def lowpass(x: np.ndarray, *, rate: float, cutoff: float, order: int = 2, axis: 
     left = np.zeros(flat.shape[1], int)
     padlen = 3 * (2 * order + 1)
     nan_cols = np.isnan(flat).any(axis=0)
-    if not nan_cols.any() and flat.shape[0] > padlen:
-        # no gaps anywhere: one call on the data as laid out, without the gathering copies
-        res = np.moveaxis(sosfiltfilt(sos, flat, axis=0).astype(x.dtype, copy=False).reshape(moved.shape), 0, axis)
-        return (res, FilterReport(filled=filled, left_nan=left)) if return_report else res
-    out = np.full_like(flat, np.nan)
     limit = int(round(max_gap * rate))
     t = np.arange(flat.shape[0])
-    # columns without gaps: one vectorised call
+    # columns without gaps: one vectorised call (on the data as laid out when every column is
+    # whole, without the gathering copies)
     full = ~nan_cols
-    if full.any() and flat.shape[0] > padlen:
-        out[:, full] = sosfiltfilt(sos, flat[:, full], axis=0)
+    if full.all() and flat.shape[0] > padlen:
+        out = sosfiltfilt(sos, flat, axis=0).astype(flat.dtype, copy=False)
+    else:
+        out = np.full_like(flat, np.nan)
+        if full.any() and flat.shape[0] > padlen:
+            out[:, full] = sosfiltfilt(sos, flat[:, full], axis=0)
     for j in np.flatnonzero(nan_cols):
         col = flat[:, j]
         bad = np.isnan(col)
