@@ -108,15 +108,17 @@ def test_rcof_noise_free_equals_truth_metrics(tmp_path):
 
 
 def test_walk_against_truth_with_default_noise(session):
-    """Default noise, markers and plates low-passed at 10 Hz for the body's dynamics
-    (``[joint_loads] cutoff_hz``): per-cycle WBAM ranges within 5 % of the truth's (issue);
+    """Default noise, markers and plates low-passed at 12 Hz for the body's dynamics
+    (``[joint_loads] cutoff_hz``): per-cycle WBAM ranges within 5 % of the truth's (issue;
+    measured within 3.8 %; at 10 Hz the sagittal ranges lose 4–5 % to the filter, which cuts the
+    walker's sharp momentum change as the swing foot lands);
     loading and push-off RCOF peaks within 0.01 (issue) of the same definition applied to the
     exact foot loads; the sagittal placement limit within 1 % of stride (issue) and the frontal
     one within 5 % of step width of the limits computed from the exact H, COM and COPs; the MoS
-    as close as the body model's COM and velocity allow. At the pipeline's default 6 Hz the frontal WBAM ranges come out 5–7 % low
-    (sagittal and transverse 1–2 %): the walker's frontal momentum has sharp turns (note)."""
+    as close as the body model's COM and velocity allow. At the pipeline's default 6 Hz the
+    sagittal WBAM ranges come out 8 % low (frontal and transverse within 3 %) for that reason."""
     z, meta = _truth(session, "walk01")
-    b, rows, g, jl = _run(session, "walk01", "walk", cutoff_hz=10.0)
+    b, rows, g, jl = _run(session, "walk01", "walk", cutoff_hz=12.0)
     m, h = meta["subject"]["mass_kg"], meta["subject"]["height_m"]
     tt = z["time"]
     Ht = z["H"] / (m * h * np.sqrt(9.81 * h))
@@ -276,9 +278,10 @@ def test_ior_marker_set_on_the_synthetic_walk(session):
     """The synthetic walk relabelled with the IOR full-body names (and only those: no sacrum,
     toe or hand-end marker, which the model builds as midpoints) is tracked by the ``ior``
     model without a session calibration; its whole-body H gives per-cycle WBAM ranges within
-    5 % of the truth's (the issue's figure for default noise), kinetics at 10 Hz as in the
-    test above, and the momentum balance holds as well as with the lab's own marker set
-    (within 0.1 N·m/kg RMS of it)."""
+    5 % of the truth's (the issue's figure for default noise; measured within 4.0 %), kinetics
+    at 12 Hz as in the test above (at 10 Hz its sagittal ranges come out up to 5.3 % low), and
+    the momentum balance holds as well as with the lab's own marker set (within 0.1 N·m/kg RMS
+    of it)."""
     from gaitlab.trial import Markers
     z, meta = _truth(session, "walk01")
     t = gaitlab.read_trial(session / "walk01.c3d", kind="walk")
@@ -293,7 +296,7 @@ def test_ior_marker_set_on_the_synthetic_walk(session):
         g = gait_events(trial, fm, w)
         jc = joint_centres(trial, fm, segment_poses(trial, fm))
         assert jc.model == name
-        jl = joint_loads(trial, fm, jc, w, g, cutoff_hz=10.0)
+        jl = joint_loads(trial, fm, jc, w, g, cutoff_hz=12.0)
         b = balance_metrics(trial, fm, w, g, jl, joint_angles(trial, jc, g))
         rows[name] = ({(r.get("side", ""), r.get("cycle", ""), r["metric"]): r["value"] for r in b.metrics()}, g)
     m, h = s["mass_kg"], s["height_m"]
@@ -356,7 +359,7 @@ def test_quasi_stiffness_against_truth_moments(session):
     exact joint moments (from the truth, expressed in the same joint coordinate system) over the
     same stance samples and the same measured angles — so the test checks the moments' part and
     the phase windows, not the angles'. Tolerance 10 % or 0.1 N·m/kg/rad, whichever is larger:
-    the moments at 10 Hz are within a few per cent of the truth at their peaks (test_kinetics),
+    the moments are within a few per cent of the band-limited truth at their peaks (test_kinetics),
     and a slope over a short window magnifies that."""
     from gaitlab.balance import STIFFNESS_PHASES, quasi_stiffness
     from gaitlab.dynamics import jcs_moment

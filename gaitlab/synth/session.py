@@ -467,9 +467,9 @@ def write_session(folder: str | os.PathLike, *, seed: int = 0, treadmill: bool =
         dur = strides * pw.stride_time
         w = generate_walk(pw, duration=dur, rate=lab.point_rate, slip=slip, pull=pull)
         c = w.pelvis_coeffs
-        wa = evaluate(pw, geo, segp, mass, c["t0"], c["period"], c["x"], c["y"],
+        wa = evaluate(pw, geo, segp, mass, c["t0"], c["period"], c["x"], c["y"], c["z"],
                       np.arange(int(round(dur * lab.point_rate)) * ratio) / lab.analog_rate,
-                      slip, pull, 0.0, c["z_shift"])
+                      slip, pull, 0.0)
         vals, labs, uns, plates, ptruth = _plates_from_feet(wa.t, wa.foot_force, wa.foot_cop,
                                                              wa.foot_free_moment, layout, rng, lab,
                                                              baseline=not treadmill)
@@ -487,7 +487,7 @@ def write_session(folder: str | os.PathLike, *, seed: int = 0, treadmill: bool =
         if films:
             n_f = int(np.floor((dur - lab.film_lag) * lab.film_rate))
             tf = lab.film_lag + np.arange(n_f) / lab.film_rate
-            wf = evaluate(pw, geo, segp, mass, c["t0"], c["period"], c["x"], c["y"], tf, slip, pull, 0.0, c["z_shift"])
+            wf = evaluate(pw, geo, segp, mass, c["t0"], c["period"], c["x"], c["y"], c["z"], tf, slip, pull, 0.0)
             film_objs = {side: _film(wf, side, geo, lab, film_layout(geo, side)) for side in ("left", "right")}
             films_truth[name] = {"lag_s": lab.film_lag, "gain": lab.film_gain}
             arrays["film_time"] = tf
@@ -498,8 +498,8 @@ def write_session(folder: str | os.PathLike, *, seed: int = 0, treadmill: bool =
         plate_metrics(name, ptruth)
         # heel markers at every foot strike, in one evaluation of the walker at those times
         strike_t = np.concatenate([w.events[sd]["foot_strike"] for sd in ("left", "right")])
-        we = evaluate(pw, geo, segp, mass, c["t0"], c["period"], c["x"], c["y"], strike_t,
-                      slip, pull, 0.0, c["z_shift"])
+        we = evaluate(pw, geo, segp, mass, c["t0"], c["period"], c["x"], c["y"], c["z"], strike_t,
+                      slip, pull, 0.0)
         heels = {}
         for sd in ("left", "right"):
             seg, local = mset[f"{sd[0].upper()}HEE"]

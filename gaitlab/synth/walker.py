@@ -3,13 +3,18 @@
 Construction (everything a function of time carried as a :class:`~gaitlab.synth.jets.Jet`,
 so velocities and accelerations are exact):
 
-1. Feet. Footprints advance one stride per cycle. In stance a foot rolls about its heel
-   (heel rocker), lies flat, then rolls about its MTP joint while the toes stay flat (forefoot
-   rocker). In swing it moves between rest states by quintic smoothstep, with toe clearance.
-2. Pelvis. Prescribed orientation (tilt, obliquity, rotation) and vertical oscillation. Its
-   horizontal path is solved on a periodic grid. The solve makes the whole-body centre of
-   pressure follow the force-weighted nominal heel-to-toe path of the feet in contact, so the
-   COP lies under the stance foot by construction.
+1. Feet. Footprints advance one stride per cycle. In stance a foot lands rolling down about
+   its heel (heel rocker), lies flat, then rolls about its MTP joint while the toes stay flat
+   (forefoot rocker) and leaves still rolling. In swing the MTP joint and the foot's
+   elevation follow septic Hermite curves from the toe-off state to the next heel-strike state
+   (value, velocity, acceleration, jerk), so the path is C3 through both events, with an
+   early-swing lift, lead and toe-up pitch.
+2. Pelvis. Prescribed orientation (tilt, obliquity, rotation). Its horizontal path is solved
+   on a periodic grid so that the whole-body centre of pressure follows the force-weighted
+   nominal heel-to-toe path of the feet in contact (the COP lies under the stance foot by
+   construction). Its height is fitted, as the horizontal path converges, so that the legs
+   bearing the body follow a normal stance knee pattern (:data:`KNEE_TARGET`), smoothed and
+   kept low enough for every leg to reach its foot.
 3. Legs by inverse kinematics from the hip joint centres to the ankles (knee a hinge, in the
    plane of the hip–ankle line and the foot's forward axis); trunk, head and arms by
    prescribed joint rotations.
@@ -18,6 +23,9 @@ so velocities and accelerations are exact):
    shift G(t) (0 at heel strike, 1 at the other foot's toe off; see :func:`_loads`). The net
    COP and the total free moment are exact. Each foot's COP is its nominal path plus one common
    correction δ (reported as ``cop_correction``; small once the pelvis solve has converged).
+5. Segment parameters (:func:`inertia`): de Leva, with the pelvis, trunk, head, forearms and
+   feet placed by the pipeline's body-model rules, so the walker is the body the model
+   describes.
 
 Frames: lab (+x walking, +y left, +z up); segment frames x anterior, y left, z proximal
 (foot and toes: x along the foot), all parallel to the lab at upright standing.
@@ -105,19 +113,41 @@ def geometry(p: WalkerParams) -> Geometry:
 
 
 def inertia(p: WalkerParams, geo: Geometry) -> dict:
-    """Segment parameters (de Leva) of every segment, scaled to the walker."""
+    """Segment parameters (de Leva) of every segment, scaled to the walker.
+
+    Thighs, shanks and upper arms: de Leva along their joint-centre lengths. The pelvis, trunk,
+    head, forearms (with the hands) and feet are placed by the rules the pipeline's body model
+    documents (:func:`gaitlab.body.inertial_model`, applied to the walker's own markers and joint
+    centres in the upright pose), so that the walker and the model it is measured with describe
+    the same body: a synthetic test then checks the pipeline's measurement, not its model's
+    approximations, which only real data can judge. The toes keep :data:`TOE_MASS_FRACTION` of
+    the foot's mass; the foot takes the rest, its COM placed so that foot and toes together,
+    lying flat, have the whole foot's COM, and its inertia the same share of the whole foot's.
+    """
+    from ..body import ModelPoses, inertial_model
+    from .markers import marker_set
     L = geo.lengths
     out = {}
     for name in SEGMENTS:
         base = name.rsplit("_", 1)[0] if name.endswith(("_l", "_r")) else name
         direction = +1 if base in ("trunk", "head", "pelvis") else -1
-        sp = segment_parameters(name, body_mass=p.mass, length=L[base], sex=p.sex, direction=direction)
-        if base == "foot":       # from the heel: shift to the ankle-centred foot frame
-            sp = type(sp)(sp.mass, sp.com + np.array([geo.heel[0], 0, -0.4 * geo.ankle_height]),
-                          sp.inertia, sp.length)
-        if base == "pelvis":     # pelvis COM between the hip joints, below the ASIS line
-            sp = type(sp)(sp.mass, np.array([-0.045 * p.height, 0, -0.02 * p.height]), sp.inertia, sp.length)
-        out[name] = sp
+        out[name] = segment_parameters(name, body_mass=p.mass, length=L[base], sex=p.sex, direction=direction)
+    # the upright pose: every frame parallel to the lab
+    t = J.time_jet(np.zeros(1))
+    kin = pose_kinematics(t, p, geo, pelvis_origin=J.const(np.array([[0.0, 0.0, 1.0]])),
+                          pelvis_R=J.const(np.eye(3)[None]), rel={})
+    R = {s: kin.R[s].v for s in SEGMENTS}
+    O = {s: kin.origin[s].v for s in SEGMENTS}
+    markers = {lab: O[seg] + R[seg][0] @ local for lab, (seg, local) in marker_set(geo, p.height).items()}
+    joints = {j: O[dist] for j, (_, dist) in JOINTS.items()}
+    model, _ = inertial_model(ModelPoses(R, O, joints, {}), markers, body_mass=p.mass, sex=p.sex)
+    for name in ("pelvis", "trunk", "head", "forearm_l", "forearm_r"):
+        out[name] = model[name]
+    for sg in ("_l", "_r"):
+        whole, toes = model["foot" + sg], out["toes" + sg]
+        m_f = whole.mass - toes.mass
+        com = (whole.mass * whole.com - toes.mass * (geo.mtp + toes.com)) / m_f
+        out["foot" + sg] = type(whole)(m_f, com, whole.inertia * (m_f / whole.mass), whole.length)
     return out
 
 
@@ -203,84 +233,173 @@ class FootPath:
     offs: np.ndarray         # toe-off times
 
 
-def foot_path(t: J.Jet, p: WalkerParams, geo: Geometry, side: str, *, x0: float, t0: float,
-              slip: "SlipSpec | None" = None) -> FootPath:
-    """Pose of one foot and its toes over time (see the module docstring)."""
-    T, ts = p.stride_time, p.stance_fraction * p.stride_time
-    e_hs, e_to = np.deg2rad(12.0), np.deg2rad(-38.0)
-    s_ff, s_ho = 0.12, 0.55
+#: foot elevation (rad, toes up positive) at heel strike and at toe off
+E_HS, E_TO = np.deg2rad(20.0), np.deg2rad(-55.0)
+#: stance phases of foot flat and heel off
+S_FF, S_HO = 0.15, 0.65
+#: how fast the foot starts rolling down about the heel at heel strike (slope of the elevation
+#: against the phase of the rocker, in units of the rocker's whole angle; 0: from rest; < 3)
+HEEL_ROLL_RATE = 2.0
+#: how fast it still rolls up at toe off (same units)
+TOE_ROLL_RATE = 2.0
+#: swing-phase lift of the MTP joint (m, at its peak) and where in the swing it peaks
+LIFT, LIFT_PEAK = 0.02, 0.33
+#: how far (m) the swing foot leads its Hermite path early in swing (same profile as the lift)
+SWING_LEAD = 0.05
+#: how far (rad) the swing foot pitches up from its Hermite path early in swing (same profile)
+SWING_PITCH_UP = np.deg2rad(25.0)
+
+
+def _roll(x: J.Jet, rate: float) -> J.Jet:
+    """0 → 1 as x goes 0 → 1: zero slope and curvature at 0, slope ``rate`` (0 ≤ rate < 3) and
+    zero curvature at 1: x³(1 + c y + (3c − 3) y²) with y = 1 − x, c = 3 − rate."""
+    c = 3.0 - rate
+    y = 1.0 - x
+    return x * x * x * (1.0 + y * (c + (3.0 * c - 3.0) * y))
+
+
+def _power(x: J.Jet, m: float) -> J.Jet:
+    """x**m as a Jet, for x ≥ 0 and m ≥ 2 (smooth at 0)."""
+    xv = np.maximum(x.v, 0.0)
+    f1 = m * xv ** (m - 1.0)
+    f2 = m * (m - 1.0) * xv ** (m - 2.0)
+    return J.Jet(xv ** m, f1 * x.d, f2 * x.d * x.d + f1 * x.dd)
+
+
+def _septic_matrix() -> np.ndarray:
+    """Coefficients c4…c7 of the septic with given value, slope, curvature and third
+    derivative at 0 (c0…c3) and at 1: the inverse of the end conditions' 4 × 4 block."""
+    k = np.arange(4, 8)
+    rows = [np.ones(4), k, k * (k - 1), k * (k - 1) * (k - 2)]
+    return np.linalg.inv(np.array(rows, float))
+
+
+_SEPTIC = _septic_matrix()
+
+
+def _hermite7(u: J.Jet, a: J.Jet, b: J.Jet, ja: np.ndarray, jb: np.ndarray, duration: float) -> J.Jet:
+    """Septic Hermite from state ``a`` to state ``b`` over ``duration`` s, at normalised time
+    ``u`` ∈ [0, 1]: value, first and second time derivative from the Jets (matched exactly), and
+    the third derivatives ``ja``, ``jb`` (arrays), so the path is C3 through both ends."""
+    T = duration
+    c0, c1, c2, c3 = a.v, a.d * T, a.dd * T ** 2 / 2.0, ja * T ** 3 / 6.0
+    # what the end conditions at 1 still need once c0…c3 are in place
+    r = np.stack([b.v - (c0 + c1 + c2 + c3), b.d * T - (c1 + 2 * c2 + 3 * c3),
+                  b.dd * T ** 2 - (2 * c2 + 6 * c3), jb * T ** 3 - 6 * c3])
+    c_hi = np.tensordot(_SEPTIC, r, axes=(1, 0))             # (4, n, ...)
+    coeffs = [c0, c1, c2, c3, *c_hi]
+    uu = u if a.v.ndim == 1 else u.expand(-1)
+    out = J.const(coeffs[-1])
+    for ck in coeffs[-2::-1]:                                # Horner
+        out = out * uu + ck
+    return out
+
+
+def _stance_jerk(at: float, k, p: WalkerParams, geo: Geometry, side: str, x0: float, slip,
+                 h: float = 1e-4):
+    """Third time derivatives of the MTP joint's position and of the foot elevation at stance
+    phase ``at`` (0 or 1), by a one-sided difference of their exact accelerations."""
+    ts = p.stance_fraction * p.stride_time
+    n = np.shape(k)
+    out = []
+    for s0 in (at, at + (h if at == 0 else -h)):
+        sj = J.Jet(np.full(n, s0), np.full(n, 1.0 / ts), np.zeros(n))
+        R, A, e, _, _ = _stance(sj, k, p, geo, side, x0, slip)
+        out.append((apply(R, A, geo.mtp).dd, e.dd))
+    sgn = 1.0 if at == 0 else -1.0
+    return tuple(sgn * (q1 - q0) / (h * ts) for q0, q1 in zip(*out))
+
+
+def _stance(s: J.Jet, k: np.ndarray, p: WalkerParams, geo: Geometry, side: str, x0: float,
+            slip: "SlipSpec | None"):
+    """The foot in stance ``k`` at stance phase ``s`` (a Jet in time): heel rocker, foot flat,
+    forefoot rocker with the toes flat. Returns Jets: R, ankle, elevation, the toe-out yaw
+    rotation and the heel's footprint (where it lies when flat)."""
+    ts = p.stance_fraction * p.stride_time
+    n = s.shape
     y_side = (0.5 if side == "left" else -0.5) * p.step_width
     yaw = np.deg2rad(p.toe_out_deg) * (1 if side == "left" else -1)
-    Rz = rot("z", J.const(np.full(t.shape, yaw)))
-    belt = -p.speed if p.treadmill else 0.0
+    Rz = rot("z", J.const(np.full(n, yaw)))
     stride = 0.0 if p.treadmill else p.stride_length
+    tau = s * ts                                       # time since this stance's heel strike
+    slide = tau * (-p.speed) if p.treadmill else J.const(np.zeros(n))
+    if slip is not None and slip.side == side:
+        slide = slide + slip.displacement(tau, k)
+    P_heel = J.stack([J.const(x0 + k * stride) + slide, J.const(np.full(n, y_side)),
+                      J.const(np.zeros(n))], -1)
+    x1 = clip01(s * (1.0 / S_FF))
+    x3 = clip01((s - S_HO) * (1.0 / (1.0 - S_HO)))
+    # the heel rocker starts rolling without angular acceleration and lands flat at rest; the
+    # forefoot rocker leaves flat at rest and is still rolling at toe off
+    e = E_HS * _roll(1.0 - x1, HEEL_ROLL_RATE) + E_TO * _roll(x3, TOE_ROLL_RATE)
+    R = J.matmul(Rz, rot("y", -e))
+    P_mtp_flat = P_heel + J.matmul(Rz, vec(np.broadcast_to(geo.mtp - geo.heel, n + (3,))))
+    A_heel = P_heel - J.matmul(R, vec(np.broadcast_to(geo.heel, n + (3,))))
+    A_mtp = P_mtp_flat - J.matmul(R, vec(np.broadcast_to(geo.mtp, n + (3,))))
+    return R, where(s.v <= S_HO, A_heel, A_mtp), e, Rz, P_heel
 
+
+def foot_path(t: J.Jet, p: WalkerParams, geo: Geometry, side: str, *, x0: float, t0: float,
+              slip: "SlipSpec | None" = None) -> FootPath:
+    """Pose of one foot and its toes over time (see the module docstring).
+
+    Stance (:func:`_stance`) rolls over the heel, lies flat and rolls over the forefoot; the foot
+    strikes while rolling down and leaves while rolling up, as feet do. Swing is a quintic
+    Hermite in time of the ankle position and the foot elevation from the toe-off state to the
+    next heel-strike state (position, velocity, acceleration), so the path is C2 through both
+    events, plus :data:`CLEARANCE`; the toes relax from their toe-off extension.
+    """
+    T, ts = p.stride_time, p.stance_fraction * p.stride_time
+    t_sw = T - ts
+    yaw = np.deg2rad(p.toe_out_deg) * (1 if side == "left" else -1)
     tv = t.v
     k = np.floor((tv - t0) / T)
     tau = tv - t0 - k * T                              # time since this cycle's heel strike
     stance = tau <= ts
-    # heel-strike time of the current cycle as a jet constant; phase jet s = (t − t_hs)/ts
     t_hs = t0 + k * T
     s = (t - t_hs) * (1.0 / ts)
-    # footprint of stride k (heel contact point), moving with the belt on a treadmill
-    heel_x = x0 + k * stride
-    foot_slide = J.const(np.zeros(t.shape))
-    if p.treadmill:
-        foot_slide = (t - t_hs) * belt
-    if slip is not None and slip.side == side:
-        foot_slide = foot_slide + slip.displacement(t, t_hs, k)
-    P_heel = J.stack([J.const(heel_x) + foot_slide, J.const(np.full(t.shape, y_side)),
-                      J.const(np.zeros(t.shape))], -1)
-    # elevation in stance
-    u1 = clip01(s * (1.0 / s_ff))
-    u3 = clip01((s - s_ho) * (1.0 / (1.0 - s_ho)))
-    e_st = e_hs * (1.0 - s5(u1)) + e_to * s5(u3)
-    R_st = J.matmul(Rz, rot("y", -e_st))
-    heel_pivot = s.v <= s_ho
-    mtp_local = geo.mtp
-    P_mtp_flat = P_heel + J.matmul(Rz, vec(np.broadcast_to(mtp_local - geo.heel, t.shape + (3,))))
-    A_heel = P_heel - J.matmul(R_st, vec(np.broadcast_to(geo.heel, t.shape + (3,))))
-    A_mtp = P_mtp_flat - J.matmul(R_st, vec(np.broadcast_to(mtp_local, t.shape + (3,))))
-    A_st = where(heel_pivot, A_heel, A_mtp)
-    mtp_st = apply(R_st, A_st, mtp_local)
-    R_toes_st = Rz                                      # toes flat on the floor in stance
+    R_st, A_st, _, Rz, P_heel = _stance(s, k, p, geo, side, x0, slip)
+    mtp_st = apply(R_st, A_st, geo.mtp)
+    R_toes_st = where(s.v < S_FF, R_st, Rz)             # toes follow the foot until it lies flat
 
-    # swing: quintic between the toe-off rest state (cycle k) and the next heel strike (k + 1)
-    u = (t - (t_hs + ts)) * (1.0 / (T - ts))
-    uc = clip01(u)
-    su = s5(uc)
-    Rz0 = rot("z", J.const(np.full(t.shape, yaw)))
-    R_to = J.matmul(Rz0, rot("y", J.const(np.full(t.shape, -e_to))))
-    R_hs = J.matmul(Rz0, rot("y", J.const(np.full(t.shape, -e_hs))))
-    # where the heel lies at the end of this stance (carried by the belt, moved by a slip)
-    heel_end = np.column_stack([x0 + k * stride + belt * ts, np.full(len(tv), y_side), np.zeros(len(tv))])
-    if slip is not None and slip.side == side:
-        heel_end[:, 0] += slip.total(k)
-    P_mtp_end = heel_end + (Rz0.v @ (mtp_local - geo.heel))
-    A_to = P_mtp_end - np.einsum("nij,j->ni", R_to.v, mtp_local)
-    next_heel = np.column_stack([np.full(len(tv), x0 + (k + 1) * stride if not p.treadmill else x0),
-                                 np.full(len(tv), y_side), np.zeros(len(tv))])
-    A_hs = next_heel - np.einsum("nij,j->ni", R_hs.v, geo.heel)
-    clearance = 0.025 * (64.0 * (uc * uc * uc) * ((1.0 - uc) * (1.0 - uc) * (1.0 - uc)))
-    # quintic Hermite: leaves and lands at the belt's speed (0 overground) with zero
-    # acceleration, so the foot path is C2 through toe off and heel strike:
-    # p(u) = A_to + (A_hs − A_to)·S5(u) + T_sw·v_belt·(u − S5(u))
-    belt_term = (uc - su) * (belt * (T - ts))
-    A_sw = J.const(A_to) + J.const(A_hs - A_to) * su.expand(-1) + \
-        J.stack([belt_term, J.const(np.zeros(t.shape)), clearance], -1)
-    e_sw = e_to + (e_hs - e_to) * su
+    # swing: from the state at this stance's toe off to the state at the next heel strike
+    n = t.shape
+    s_to = J.Jet(np.ones(n), np.full(n, 1.0 / ts), np.zeros(n))
+    s_hs = J.Jet(np.zeros(n), np.full(n, 1.0 / ts), np.zeros(n))
+    R0, A0, e0, _, _ = _stance(s_to, k, p, geo, side, x0, slip)
+    R1, A1, e1, _, _ = _stance(s_hs, k + 1, p, geo, side, x0, slip)
+    M0, M1 = apply(R0, A0, geo.mtp), apply(R1, A1, geo.mtp)
+    u = clip01((t - (t_hs + ts)) * (1.0 / t_sw))
+    jM0, je0 = _stance_jerk(1.0, k, p, geo, side, x0, slip)
+    jM1, je1 = _stance_jerk(0.0, k + 1, p, geo, side, x0, slip)
+    # the MTP joint (the foot's lowest point after toe off) by Hermite, lifted early in swing
+    # (u⁴(1 − u)^m: no third-derivative jump at toe off either)
+    m = 4.0 * (1.0 - LIFT_PEAK) / LIFT_PEAK          # u⁴(1 − u)^m peaks at LIFT_PEAK
+    u2 = u * u
+    early = u2 * u2 * _power(1.0 - u, m) * (1.0 / (LIFT_PEAK ** 4 * (1.0 - LIFT_PEAK) ** m))
+    bump = early * LIFT
+    lead = early * SWING_LEAD
+    fwd = rot("z", J.const(np.full(n, yaw))).v[:, :, 0]        # the foot's forward direction
+    M_sw = _hermite7(u, M0, M1, jM0, jM1, t_sw) + J.stack([lead * fwd[:, 0], lead * fwd[:, 1], bump], -1)
+    e_sw = _hermite7(u, e0, e1, je0, je1, t_sw) + early * SWING_PITCH_UP
+    Rz0 = rot("z", J.const(np.full(n, yaw)))
     R_sw = J.matmul(Rz0, rot("y", -e_sw))
-    mtp_sw = apply(R_sw, A_sw, mtp_local)
-    rel_toes = e_to * (1.0 - s5(clip01(uc * (1.0 / 0.3))))    # MTP extension relaxes in early swing
-    R_toes_sw = J.matmul(R_sw, rot("y", rel_toes))
+    A_sw = M_sw - J.matmul(R_sw, vec(np.broadcast_to(geo.mtp, n + (3,))))
+    mtp_sw = M_sw
+    # toes: flat and at rest at toe off, in line with the foot at heel strike, never pointing down
+    zero = J.const(np.zeros(n))
+    e_toes = _hermite7(u, zero, e1, np.zeros(n), je1, t_sw)
+    R_toes_sw = J.matmul(Rz0, rot("y", -e_toes))
 
     R = where(stance, R_st, R_sw)
     ankle = where(stance, A_st, A_sw)
     mtp = where(stance, mtp_st, mtp_sw)
     R_toes = where(stance, R_toes_st, R_toes_sw)
-    # nominal COP: heel → MTP → under the hallux, lateral to medial by ~1.5 cm
+    # nominal COP: heel → MTP → under the hallux, lateral to medial by ~1.5 cm; it leaves the
+    # heel briskly and dwells under the forefoot, as measured COP paths do
     sv = np.where(stance, np.clip(s.v, 0, 1), np.nan)
-    x_rel = geo.heel[0] + 0.02 + (geo.mtp[0] + 0.045 - geo.heel[0] - 0.02) * (3 * sv ** 2 - 2 * sv ** 3)
+    prog = 1.0 - (1.0 - sv) ** 2
+    x_rel = geo.heel[0] + 0.02 + (geo.mtp[0] + 0.045 - geo.heel[0] - 0.02) * prog
     lat = (1 if side == "left" else -1) * (0.008 - 0.016 * sv)
     local = np.column_stack([x_rel, lat, np.zeros_like(sv)])
     cop = P_heel.v + np.einsum("nij,nj->ni", Rz.v, local - np.array([geo.heel[0], 0, 0]))
@@ -302,8 +421,9 @@ class SlipSpec:
     onset: float = 0.03
     duration: float = 0.25
 
-    def displacement(self, t: J.Jet, t_hs, k) -> J.Jet:
-        u = clip01((t - t_hs - self.onset) * (1.0 / self.duration))
+    def displacement(self, tau: J.Jet, k) -> J.Jet:
+        """Slide (m) at ``tau`` s after the heel strike of stance ``k``."""
+        u = clip01((tau - self.onset) * (1.0 / self.duration))
         on = (np.asarray(k) == self.stride).astype(float)
         return s5(u) * (self.distance * on)
 
@@ -364,24 +484,22 @@ class Pull:
         return on[:, None] * np.asarray(self.force, float)[None, :]
 
 
-def _reach(geo: Geometry, knee_deg: float) -> float:
+def _reach(geo: Geometry, knee_deg):
+    """Hip–ankle distance (m) at a knee flexion (deg; scalar or array)."""
     L1, L2 = geo.lengths["thigh"], geo.lengths["shank"]
-    return float(np.sqrt(L1 ** 2 + L2 ** 2 + 2 * L1 * L2 * np.cos(np.deg2rad(knee_deg))))
+    return np.sqrt(L1 ** 2 + L2 ** 2 + 2 * L1 * L2 * np.cos(np.deg2rad(knee_deg)))
 
 
 def body_kinematics(t: J.Jet, p: WalkerParams, geo: Geometry, pelvis_xy: J.Jet, feet: dict,
-                    z_shift: float = 0.0, strict: bool = True) -> Kinematics:
-    """All segment poses for a given pelvis horizontal path (the solve provides it)."""
+                    pelvis_z: J.Jet, strict: bool = True) -> Kinematics:
+    """All segment poses for a given pelvis path (the solve provides it)."""
     w = 2 * np.pi / p.stride_time
-    h = p.height
     # pelvis: anterior tilt 10° ± 2°, obliquity ±4°, rotation ±4° (right-side phase = left + π)
     tilt = J.fourier(t, w, [np.deg2rad(10.0), (0.0, 0.0), (np.deg2rad(2.0), 0.0)])
     obl = J.fourier(t, w, [0.0, (0.0, np.deg2rad(-4.0))])
     yaw = J.fourier(t, w, [0.0, (np.deg2rad(4.0), 0.0)])
     R_p = cardan("zxy", yaw, obl, tilt)
-    z0 = 0.50 * h + z_shift
-    z = J.fourier(t, w, [z0, (0.0, 0.0), (-0.008 * h, 0.0)])   # lowest in double support
-    origin_p = J.stack([pelvis_xy[..., 0], pelvis_xy[..., 1], z], -1)
+    origin_p = J.stack([pelvis_xy[..., 0], pelvis_xy[..., 1], pelvis_z], -1)
     R, O = {"pelvis": R_p}, {"pelvis": origin_p}
     reach = 0.0
     # trunk: lean 4°, counter-rotation, small lateral flexion; head keeps nearly level
@@ -525,15 +643,8 @@ class Walk:
         return out
 
 
-def _loads(t: np.ndarray, p: WalkerParams, feet: dict, dyn: Dynamics):
-    """Share the total ground reaction between the feet; COPs and free moments.
-
-    Single support: the stance foot takes everything. Double support: the leading foot (the
-    one that struck last, i.e. with the smaller stance phase) takes G(u) = u − a sin(2πu)/2π
-    (a = :data:`WEIGHT_SHIFT_A`), u running 0 → 1 from its heel strike to the other foot's toe
-    off; the trailing foot takes 1 − G.
-    """
-    n = len(t)
+def _weight_shift(p: WalkerParams, feet: dict) -> np.ndarray:
+    """Share (n,) of the vertical load on the left foot (see :func:`_loads`)."""
     T, ts = p.stride_time, p.stance_fraction * p.stride_time
     sl, sr = feet["left"].stance_s, feet["right"].stance_s
     in_l, in_r = feet["left"].in_stance, feet["right"].in_stance
@@ -545,7 +656,20 @@ def _loads(t: np.ndarray, p: WalkerParams, feet: dict, dyn: Dynamics):
     # zero at heel strike and falls to zero at toe off briskly, as plates record it
     g = u - WEIGHT_SHIFT_A * np.sin(2 * np.pi * u) / (2 * np.pi)
     w_l = np.where(in_l & ~in_r, 1.0, 0.0)
-    w_l = np.where(both, np.where(lead_left, g, 1.0 - g), w_l)
+    return np.where(both, np.where(lead_left, g, 1.0 - g), w_l)
+
+
+def _loads(t: np.ndarray, p: WalkerParams, feet: dict, dyn: Dynamics):
+    """Share the total ground reaction between the feet; COPs and free moments.
+
+    Single support: the stance foot takes everything. Double support: the leading foot (the
+    one that struck last, i.e. with the smaller stance phase) takes G(u) = u − a sin(2πu)/2π
+    (a = :data:`WEIGHT_SHIFT_A`), u running 0 → 1 from its heel strike to the other foot's toe
+    off; the trailing foot takes 1 − G.
+    """
+    n = len(t)
+    w_l = _weight_shift(p, feet)
+    in_r = feet["right"].in_stance
     w = {"left": w_l, "right": np.where(in_r, 1.0 - w_l, 0.0)}
     F = dyn.F
     com = dyn.com.v
@@ -570,19 +694,91 @@ def _loads(t: np.ndarray, p: WalkerParams, feet: dict, dyn: Dynamics):
     return out_f, out_c, out_t, w["left"], delta, nominal
 
 
+#: target knee flexion (deg) of the leg that bears the body, against its stance phase: 5° at
+#: heel strike, the loading-response peak, near extension in mid-stance, flexing again as the
+#: other foot lands (normal walking, e.g. Perry & Burnfield 2010)
+KNEE_TARGET = ((0.0, 5.0), (0.22, 17.0), (0.45, 9.0), (0.62, 5.0), (0.84, 14.0), (1.0, 30.0))
+#: penalty (s⁴) on the pelvis height's second derivative: harmonics of angular frequency ω
+#: are kept by 1 / (1 + μω⁴) (the step frequency by 0.82, its second harmonic by 0.22)
+PELVIS_Z_SMOOTHING = 1e-5
+REFITS, RELAX = (2, 3, 4, 5, 6), 0.7
+#: least knee flexion (deg) any leg is given: the pelvis is lowered where a leg would be straighter
+KNEE_FLOOR_DEG = 4.0
+#: the same for a leg in swing: a leg driven by its ankle's path near full extension turns its
+#: knee ever faster (IK is singular there), so swing stops short of it
+SWING_KNEE_FLOOR_DEG = 8.0
+
+
+def _knee_target(s: np.ndarray) -> np.ndarray:
+    from scipy.interpolate import PchipInterpolator
+    xs, ys = np.array(KNEE_TARGET).T
+    return PchipInterpolator(xs, ys)(np.clip(s, 0.0, 1.0))
+
+
+def _pelvis_height_target(kin: Kinematics, p: WalkerParams, geo: Geometry,
+                          z_now: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Pelvis heights (n,) that give the legs bearing the body their target knee flexion
+    (weighted by their share of the load, so it passes smoothly from one leg to the other in
+    double support), and the highest
+    pelvis (n,) at which every leg still reaches its ankle with :data:`KNEE_FLOOR_DEG` of
+    flexion (hip positions and orientations as in ``kin``; heights move the whole body)."""
+    cap = np.full(z_now.shape, np.inf)
+    hz = {}
+    for side, sg in (("left", "_l"), ("right", "_r")):
+        fp = kin.feet[side]
+        hip = kin.origin["thigh" + sg].v
+        ank = fp.ankle.v
+        dxy2 = np.sum((hip[:, :2] - ank[:, :2]) ** 2, axis=1)
+        off = hip[:, 2] - z_now                                  # hip below the pelvis origin
+
+        def height(reach):
+            return ank[:, 2] + np.sqrt(np.maximum(reach ** 2 - dxy2, 1e-4)) - off
+        cap = np.minimum(cap, height(_reach(geo, np.where(fp.in_stance, KNEE_FLOOR_DEG, SWING_KNEE_FLOOR_DEG))))
+        hz[side] = height(_reach(geo, _knee_target(np.nan_to_num(fp.stance_s, nan=1.0))))
+    w_l = _weight_shift(p, kin.feet)
+    return w_l * hz["left"] + (1.0 - w_l) * hz["right"], cap
+
+
+def _smooth_periodic(values: np.ndarray, period: float, mu: float) -> np.ndarray:
+    """Periodic samples smoothed by a penalty ``mu`` on their second derivative: each harmonic
+    of angular frequency ω scaled by 1 / (1 + μ ω⁴) (the minimiser of Σ(z − v)² + μ Σ z̈²)."""
+    c = np.fft.rfft(values)
+    w = 2 * np.pi * np.arange(len(c)) / period
+    return np.fft.irfft(c / (1.0 + mu * w ** 4), n=len(values))
+
+
+def _fit_pelvis_height(target: np.ndarray, cap: np.ndarray, period: float, mu: float) -> np.ndarray:
+    """A smooth periodic pelvis height near ``target`` and nowhere above ``cap``: the target is
+    lowered where its smoothed version overshoots the cap, a few times, then the whole curve
+    by what still overshoots."""
+    goal = np.minimum(target, cap)
+    z = _smooth_periodic(goal, period, mu)
+    for _ in range(8):
+        over = z - cap
+        if over.max() <= 0:
+            break
+        goal = goal - 1.5 * np.maximum(over, 0.0)
+        z = _smooth_periodic(goal, period, mu)
+    return z - max(0.0, float((z - cap).max()))
+
+
 def generate_walk(p: WalkerParams, *, duration: float, rate: float, t0: float = 0.0,
                   slip: SlipSpec | None = None, pull: Pull | None = None,
-                  iterations: int = 8, x_start: float = 0.0, knee_margin_deg: float | None = None,
-                  cop_share: float = 0.6, solve_rate: float | None = None) -> Walk:
+                  settle: int = 5, x_start: float = 0.0, cop_share: float = 0.5,
+                  solve_rate: float | None = None) -> Walk:
     """Generate a walk of ``duration`` s sampled at ``rate`` Hz (whole strides are generated
     and the pelvis solve treats the trial as one period in the walker's moving frame).
+
+    The pelvis height is set, once the horizontal path has settled and again as it converges,
+    so that the leg bearing the body follows a normal stance knee pattern (:data:`KNEE_TARGET`),
+    smoothed to :data:`PELVIS_Z_HARMONICS` harmonics per stride and lowered wherever a leg
+    would have less than :data:`KNEE_FLOOR_DEG` of knee flexion.
 
     With a ``pull``, the unperturbed walk is converged first and the pull brought in over four
     iterations (continuation). The walker resists it partly with its ankles: a share
     ``cop_share`` of the COP displacement the pull would cause is let happen (the COP moves
     forward under the foot), the rest is taken up by the pelvis path. A slip is brought in the
-    same way. The pelvis is set to leave 8° of knee flexion at the longest leg, and lowered
-    further during a pull or slip until ``knee_margin_deg`` (default 10°) is left.
+    same way.
     """
     geo = geometry(p)
     params = inertia(p, geo)
@@ -600,16 +796,35 @@ def generate_walk(p: WalkerParams, *, duration: float, rate: float, t0: float = 
             "right": foot_path(t, p, geo, "right", x0=x_start + 0.5 * (0 if p.treadmill else p.stride_length),
                                t0=t0 + 0.5 * T, slip=slip)}
     # initial pelvis path: over the feet (the mean of their nominal COP paths in the walker's
-    # moving frame; the pelvis origin lies ~5 cm ahead of the COM), at the walking speed
+    # moving frame; the pelvis origin lies ~5 cm ahead of the COM), at the walking speed, at
+    # 90 % of its standing height and lowest in double support
     cops = np.concatenate([feet[k].nominal_cop[:, 0] - v * (tg - t0) for k in ("left", "right")])
     x = v * (tg - t0) + np.nanmean(cops) + 0.05
     y = np.zeros(n_grid)
+    z = 0.9 * standing_height(geo) - 0.008 * p.height * np.cos(2 * (2 * np.pi / T) * (tg - t0))
     D2 = _spectral_d2(n_grid, period)
     ext_full = pull.at(tg) if pull is not None else np.zeros((n_grid, 3))
     special = pull is not None or slip is not None
-    margin = knee_margin_deg if knee_margin_deg is not None else 10.0
-    z_shift = 0.0
-    n_it = iterations + (8 if special else 0)
+    # pelvis heights are refitted on these iterations (after the horizontal path has settled,
+    # and again once a pull or slip is at full strength); `settle` more keep them fixed
+    refit = set(REFITS) | ({7, 8, 9} if special else set())
+    n_it = max(refit) + 1 + settle
+    floor = _reach(geo, KNEE_FLOOR_DEG - 1.0)
+
+    def within_reach(xy, z):
+        """Kinematics, with the pelvis lowered (uniformly) as far as needed for no leg to be
+        straighter than the floor allows: the least Δz with |hip − Δz ẑ − ankle| ≤ floor."""
+        kin = body_kinematics(t, p, geo, xy, feet, _trig_eval(z, period, tg, t0), strict=False)
+        if kin.reach_max <= floor:
+            return kin, z
+        drop = 0.0
+        for sg, side in (("_l", "left"), ("_r", "right")):
+            d = kin.origin["thigh" + sg].v - kin.feet[side].ankle.v
+            dxy2 = np.minimum(d[:, 0] ** 2 + d[:, 1] ** 2, floor ** 2)
+            drop = max(drop, float(np.max(d[:, 2] - np.sqrt(floor ** 2 - dxy2))))
+        z = z - drop
+        return body_kinematics(t, p, geo, xy, feet, _trig_eval(z, period, tg, t0), strict=False), z
+
     for it in range(n_it):
         ramp = float(np.clip((it - 2) / 4, 0.0, 1.0)) if special else 1.0
         ext = ramp * ext_full
@@ -620,7 +835,16 @@ def generate_walk(p: WalkerParams, *, duration: float, rate: float, t0: float = 
                                        t0=t0 + 0.5 * T, slip=s_it)}
         xs = _trig_eval(x - v * (tg - t0), period, tg, t0) + J.Jet(v * (tg - t0), np.full(n_grid, v), np.zeros(n_grid))
         ys = _trig_eval(y, period, tg, t0)
-        kin = body_kinematics(t, p, geo, J.stack([xs, ys], -1), feet, z_shift, strict=False)
+        xy = J.stack([xs, ys], -1)
+        if it < min(refit):
+            kin = body_kinematics(t, p, geo, xy, feet, _trig_eval(z, period, tg, t0), strict=False)
+        else:
+            if it in refit:
+                kin = body_kinematics(t, p, geo, xy, feet, _trig_eval(z, period, tg, t0), strict=False)
+                target, cap = _pelvis_height_target(kin, p, geo, kin.origin["pelvis"].v[:, 2])
+                z_fit = _fit_pelvis_height(target, cap, period, PELVIS_Z_SMOOTHING)
+                z = z + RELAX * (z_fit - z)        # part-way: the horizontal path follows
+            kin, z = within_reach(xy, z)
         point = apply(kin.R["trunk"], kin.origin["trunk"], pull.point).v if pull is not None else None
         dyn = dynamics(kin, params, mass, ext, point)
         f, c, tq, wl, delta, nominal = _loads(tg, p, feet, dyn)
@@ -639,31 +863,25 @@ def generate_walk(p: WalkerParams, *, duration: float, rate: float, t0: float = 
         rhs_y = target[:, 1] - cxy[:, 1] + beta * cdd[:, 1] - com.v[:, 2] * ext[:, 1] / fz - dyn.M_req[:, 0] / fz
         lin = v * (tg - t0)
         # (I − β D2) x̃ = rhs − v t  (the linear ramp has no second derivative)
-        x_t = np.linalg.solve(A, rhs_x - lin)
-        y_new = np.linalg.solve(A, rhs_y)
-        x, y = x_t + lin, y_new
-        if it == 2:
-            # once the horizontal path has settled: pelvis height such that the longest
-            # hip–ankle distance of the trial leaves 8° of knee flexion
-            z_shift = z_shift - (kin.reach_max - _reach(geo, 8.0))
-        elif special and it >= 6:
-            # at full strength, a pull or slip may stretch a leg further: only lower the
-            # pelvis, by the excess over `margin` degrees of knee flexion
-            z_shift = z_shift - max(0.0, kin.reach_max - _reach(geo, margin))
-    return _finish(p, geo, params, mass, t0, period, x, y, rate, duration, slip, pull, x_start, z_shift)
+        sol = np.linalg.solve(A, np.column_stack([rhs_x - lin, rhs_y]))
+        x, y = sol[:, 0] + lin, sol[:, 1]
+    # the last horizontal update moved the hips a little: keep every leg within reach
+    xs = _trig_eval(x - v * (tg - t0), period, tg, t0) + J.Jet(v * (tg - t0), np.full(n_grid, v), np.zeros(n_grid))
+    _, z = within_reach(J.stack([xs, _trig_eval(y, period, tg, t0)], -1), z)
+    return _finish(p, geo, params, mass, t0, period, x, y, z, rate, duration, slip, pull, x_start)
 
 
-def _finish(p, geo, params, mass, t0, period, x_grid, y_grid, rate, duration, slip, pull, x_start,
-            z_shift) -> Walk:
+def _finish(p, geo, params, mass, t0, period, x_grid, y_grid, z_grid, rate, duration, slip, pull,
+            x_start) -> Walk:
     """Evaluate the converged walker at the output times (any rate: the pelvis path is a
     trigonometric polynomial, so it is exact between grid points too)."""
     n_out = int(round(duration * rate))
     to = t0 + np.arange(n_out) / rate
-    return evaluate(p, geo, params, mass, t0, period, x_grid, y_grid, to, slip, pull, x_start, z_shift)
+    return evaluate(p, geo, params, mass, t0, period, x_grid, y_grid, z_grid, to, slip, pull, x_start)
 
 
-def evaluate(p, geo, params, mass, t0, period, x_grid, y_grid, times, slip=None, pull=None,
-             x_start=0.0, z_shift=0.0) -> Walk:
+def evaluate(p, geo, params, mass, t0, period, x_grid, y_grid, z_grid, times, slip=None, pull=None,
+             x_start=0.0) -> Walk:
     v = 0.0 if p.treadmill else p.speed
     n_grid = len(x_grid)
     tg = t0 + np.arange(n_grid) * (period / n_grid)
@@ -671,18 +889,19 @@ def evaluate(p, geo, params, mass, t0, period, x_grid, y_grid, times, slip=None,
     xs = _trig_eval(x_grid - v * (tg - t0), period, times, t0) + \
         J.Jet(v * (times - t0), np.full(len(times), v), np.zeros(len(times)))
     ys = _trig_eval(y_grid, period, times, t0)
+    zs = _trig_eval(z_grid, period, times, t0)
     T = p.stride_time
     feet = {"left": foot_path(t, p, geo, "left", x0=x_start, t0=t0, slip=slip),
             "right": foot_path(t, p, geo, "right", x0=x_start + 0.5 * (0 if p.treadmill else p.stride_length),
                                t0=t0 + 0.5 * T, slip=slip)}
-    kin = body_kinematics(t, p, geo, J.stack([xs, ys], -1), feet, z_shift)
+    kin = body_kinematics(t, p, geo, J.stack([xs, ys], -1), feet, zs)
     ext = pull.at(times) if pull is not None else np.zeros((len(times), 3))
     point = apply(kin.R["trunk"], kin.origin["trunk"], pull.point).v if pull is not None else None
     dyn = dynamics(kin, params, mass, ext, point)
     f, c, tq, wl, delta, _ = _loads(times, p, feet, dyn)
     return Walk(params=p, geo=geo, inertia=params, t=times, kin=kin, dyn=dyn, foot_force=f, foot_cop=c,
                 foot_free_moment=tq, weight_shift=wl, cop_correction=delta, ext_force=ext,
-                pelvis_coeffs={"x": x_grid, "y": y_grid, "period": period, "t0": t0, "z_shift": z_shift})
+                pelvis_coeffs={"x": x_grid, "y": y_grid, "z": z_grid, "period": period, "t0": t0})
 
 
 # ------------------------------------------------------------------------------ posed bodies
