@@ -259,6 +259,70 @@ def _film(w_film: Walk, side: str, geo, lab: LabConfig, layout) -> PressureFrame
     return PressureFrames(vals, pitch=layout.pitch, rate=lab.film_rate, side=side, mask=layout.mask)
 
 
+def _walk_exact(folder: Path, name: str, pw: WalkerParams, lab: LabConfig, strides: int, slip, pull,
+                films: bool) -> dict:
+    """Everything of a walking trial that needs no random numbers: the walk at the capture
+    rate, its loads at the analog rate, its films (written to ``folder``), its heel positions at
+    each foot strike and its truth metrics (run in a worker process; the noise is added
+    afterwards, in order)."""
+    from threadpoolctl import threadpool_limits
+    with threadpool_limits(limits=1):
+        return _walk_exact_1(folder, name, pw, lab, strides, slip, pull, films)
+
+
+def _walk_exact_1(folder, name, pw, lab, strides, slip, pull, films) -> dict:
+    geo = geometry(pw)
+    segp = inertia(pw, geo)
+    mass = sum(sp.mass for sp in segp.values())
+    ratio = int(round(lab.analog_rate / lab.point_rate))
+    dur = strides * pw.stride_time
+    w = generate_walk(pw, duration=dur, rate=lab.point_rate, slip=slip, pull=pull)
+    c = w.pelvis_coeffs
+    grid = (pw, geo, segp, mass, c["t0"], c["period"], c["x"], c["y"], c["z"])
+    wa = evaluate(*grid, np.arange(int(round(dur * lab.point_rate)) * ratio) / lab.analog_rate, slip, pull, 0.0)
+    out = {"walk": w, "analog_time": wa.t, "foot_force": wa.foot_force, "foot_cop": wa.foot_cop,
+           "foot_free_moment": wa.foot_free_moment,
+           "analog_truth": {k: v for k, v in _walk_truth_arrays(wa).items()
+                            if k.startswith("foot_") or k in ("grf", "ext_force")},
+           "films": None, "film_arrays": {}}
+    if films:
+        n_f = int(np.floor((dur - lab.film_lag) * lab.film_rate))
+        tf = lab.film_lag + np.arange(n_f) / lab.film_rate
+        wf = evaluate(*grid, tf, slip, pull, 0.0)
+        out["films"] = {}
+        for side in ("left", "right"):
+            fname = f"{name}_{side[0].upper()}.asf"
+            write_asf(_film(wf, side, geo, lab, film_layout(geo, side)), folder / fname,
+                      comment=f"synthetic {side} film of {name}")
+            out["films"][side] = fname
+        out["film_arrays"]["film_time"] = tf
+        for side in ("left", "right"):
+            out["film_arrays"][f"film_fz_{side}"] = np.nan_to_num(wf.foot_force[side][:, 2])
+            out["film_arrays"][f"film_cop_{side}"] = wf.foot_cop[side]
+    # heel markers at every foot strike, in one evaluation of the walker at those times
+    strike_t = np.concatenate([w.events[sd]["foot_strike"] for sd in ("left", "right")])
+    we = evaluate(*grid, strike_t, slip, pull, 0.0)
+    mset = marker_set(geo, pw.height)
+    heels = {}
+    for sd in ("left", "right"):
+        seg, local = mset[f"{sd[0].upper()}HEE"]
+        pos = we.kin.origin[seg].v + np.einsum("nij,j->ni", we.kin.R[seg].v, local)
+        heels.update({(sd, float(t)): pos[i] for i, t in enumerate(strike_t)})
+    out["metrics"] = _spatiotemporal(w, pw, name, lambda side, t: heels[(side, float(t))]) + _rcof_truth(w, mass, name)
+    return out
+
+
+def _pool(jobs: int | None):
+    """A process pool of ``jobs`` workers (default: the machine's cores, at most 4), or None
+    where only one would run or processes cannot be forked."""
+    import multiprocessing as mp
+    n = min(4, os.cpu_count() or 1) if jobs is None else int(jobs)
+    if n <= 1 or "fork" not in mp.get_all_start_methods():
+        return None
+    from concurrent.futures import ProcessPoolExecutor
+    return ProcessPoolExecutor(max_workers=n, mp_context=mp.get_context("fork"))
+
+
 def _spatiotemporal(w: Walk, p: WalkerParams, trial: str, heel_at) -> list[dict]:
     """Exact spatiotemporal values per side and cycle (a cycle runs from one foot strike to the
     next of the same side, numbered from 1 within the trial), defined as gaitlab measures them:
@@ -309,11 +373,24 @@ def _rcof_truth(w: Walk, mass: float, trial: str, *, threshold_bw: float = 0.1) 
 def write_session(folder: str | os.PathLike, *, seed: int = 0, treadmill: bool = False,
                   params: WalkerParams | None = None, lab: LabConfig | None = None,
                   subject_id: str = "SYN01", session_id: str | None = None,
-                  special_trials: bool = True) -> Path:
+                  special_trials: bool = True, jobs: int | None = None) -> Path:
     """Write a synthetic session into ``folder`` and its truth into ``folder/truth``.
 
-    Deterministic: the same arguments give byte-identical files.
+    Deterministic: the same arguments give byte-identical files, with any number of ``jobs``
+    (worker processes for the walking trials' exact states; default: the machine's cores, at
+    most 4; 1: none). The workers draw no random numbers: the noise is added here, trial by
+    trial, in one stream; and linear algebra runs on one thread per process, so that its
+    rounding does not depend on the machine's core count.
     """
+    from threadpoolctl import threadpool_limits
+    with threadpool_limits(limits=1):
+        return _write_session(folder, seed=seed, treadmill=treadmill, params=params, lab=lab,
+                              subject_id=subject_id, session_id=session_id,
+                              special_trials=special_trials, jobs=jobs)
+
+
+def _write_session(folder, *, seed, treadmill, params, lab, subject_id, session_id, special_trials,
+                   jobs) -> Path:
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     tdir = folder / "truth"
@@ -348,6 +425,9 @@ def write_session(folder: str | os.PathLike, *, seed: int = 0, treadmill: bool =
         write_c3d(trial, folder / f"{name}.c3d")
         pressure = {}
         for side, film in (films or {}).items():
+            if isinstance(film, str):          # written already, by the walk's worker
+                pressure[side] = film
+                continue
             fname = f"{name}_{side[0].upper()}.asf"
             write_asf(film, folder / fname, comment=f"synthetic {side} film of {name}")
             pressure[side] = fname
@@ -378,6 +458,29 @@ def write_session(folder: str | os.PathLike, *, seed: int = 0, treadmill: bool =
         return out
 
     ratio = int(round(lab.analog_rate / lab.point_rate))
+
+    # the walking trials: several walks at slightly different speeds (cadence kept), as a subject
+    # varies, and the special trials; their exact states are computed in worker processes
+    # (longest first) while the standing trials are written
+    speeds = [p.speed + 0.05 * (k - (lab.n_walks - 1) / 2) for k in range(lab.n_walks)]
+    specs = [dict(name=f"walk{k + 1:02d}", kind="walk", strides=lab.walk_strides, pw=replace(p, speed=v),
+                  slip=None, pull=None, films=True, gaps=True) for k, v in enumerate(speeds)]
+    slip = pull = None
+    if special_trials and not treadmill:
+        T = p.stride_time
+        t_off = 2 * T + 0.5 * T + p.stance_fraction * T - T   # a right toe off in stride 2
+        pull = Pull(force=(44.5, 0.0, 0.0), start=t_off + 0.03, duration=0.5,
+                    point=(0.0, 0.0, geo.lengths["trunk"] - 0.03 * p.height))
+        slip = SlipSpec(side="left", stride=3, distance=0.25, onset=0.03, duration=0.25)
+        specs += [dict(name="perturbation", kind="perturbation", strides=8, pw=p, slip=None, pull=pull,
+                       films=False, gaps=False),
+                  dict(name="slip", kind="slip", strides=6, pw=p, slip=slip, pull=None, films=False, gaps=False)]
+    pool = _pool(jobs)
+    pending = {}
+    if pool is not None:
+        for spec in sorted(specs, key=lambda sp: -sp["strides"]):
+            pending[spec["name"]] = pool.submit(_walk_exact, folder, spec["name"], spec["pw"], lab, spec["strides"],
+                                                spec["slip"], spec["pull"], spec["films"])
 
     # ---- static: standing still on plate 2 (both feet), 3 s
     def standing(name, kind, duration, films_fn=None):
@@ -461,74 +564,44 @@ def write_session(folder: str | os.PathLike, *, seed: int = 0, treadmill: bool =
 
     standing("calibration", "calibration", 3.0, films_fn=cal_films)
 
-    # ---- walks
-    def walk_trial(name, kind, strides, *, slip=None, pull=None, films=True, gaps=True, pw=None):
-        pw = pw or p
-        dur = strides * pw.stride_time
-        w = generate_walk(pw, duration=dur, rate=lab.point_rate, slip=slip, pull=pull)
-        c = w.pelvis_coeffs
-        wa = evaluate(pw, geo, segp, mass, c["t0"], c["period"], c["x"], c["y"], c["z"],
-                      np.arange(int(round(dur * lab.point_rate)) * ratio) / lab.analog_rate,
-                      slip, pull, 0.0)
-        vals, labs, uns, plates, ptruth = _plates_from_feet(wa.t, wa.foot_force, wa.foot_cop,
-                                                             wa.foot_free_moment, layout, rng, lab,
+    # ---- walks: exact states in worker processes, noise here in trial order
+    def walk_trial(spec):
+        name = spec["name"]
+        fut = pending.get(name)
+        pre = fut.result() if fut is not None else _walk_exact(
+            folder, name, spec["pw"], lab, spec["strides"], spec["slip"], spec["pull"], spec["films"])
+        w = pre["walk"]
+        vals, labs, uns, plates, ptruth = _plates_from_feet(pre["analog_time"], pre["foot_force"], pre["foot_cop"],
+                                                             pre["foot_free_moment"], layout, rng, lab,
                                                              baseline=not treadmill)
         analog = Analogs(tuple(labs), vals, tuple(uns), lab.analog_rate)
         arrays = _walk_truth_arrays(w)
-        for k, v in _walk_truth_arrays(wa).items():
-            if k.startswith("foot_") or k in ("grf", "ext_force"):
-                arrays[f"analog_{k}"] = v
-        arrays["analog_time"] = wa.t
+        for k, v in pre["analog_truth"].items():
+            arrays[f"analog_{k}"] = v
+        arrays["analog_time"] = pre["analog_time"]
         arrays.update(plates_arrays(ptruth))
         for side in ("left", "right"):
             for k in ("foot_strike", "foot_off"):
                 arrays[f"event_{side}_{k}"] = w.events[side][k]
-        film_objs = None
-        if films:
-            n_f = int(np.floor((dur - lab.film_lag) * lab.film_rate))
-            tf = lab.film_lag + np.arange(n_f) / lab.film_rate
-            wf = evaluate(pw, geo, segp, mass, c["t0"], c["period"], c["x"], c["y"], c["z"], tf, slip, pull, 0.0)
-            film_objs = {side: _film(wf, side, geo, lab, film_layout(geo, side)) for side in ("left", "right")}
+        if pre["films"] is not None:
             films_truth[name] = {"lag_s": lab.film_lag, "gain": lab.film_gain}
-            arrays["film_time"] = tf
-            for side in ("left", "right"):
-                arrays[f"film_fz_{side}"] = np.nan_to_num(wf.foot_force[side][:, 2])
-                arrays[f"film_cop_{side}"] = wf.foot_cop[side]
-        write_trial(name, kind, w.kin, w.t, analog, plates, _events_of(w), arrays, films=film_objs, gaps=gaps)
+            arrays.update(pre["film_arrays"])
+        write_trial(name, spec["kind"], w.kin, w.t, analog, plates, _events_of(w), arrays, films=pre["films"],
+                    gaps=spec["gaps"])
         plate_metrics(name, ptruth)
-        # heel markers at every foot strike, in one evaluation of the walker at those times
-        strike_t = np.concatenate([w.events[sd]["foot_strike"] for sd in ("left", "right")])
-        we = evaluate(pw, geo, segp, mass, c["t0"], c["period"], c["x"], c["y"], c["z"], strike_t,
-                      slip, pull, 0.0)
-        heels = {}
-        for sd in ("left", "right"):
-            seg, local = mset[f"{sd[0].upper()}HEE"]
-            pos = we.kin.origin[seg].v + np.einsum("nij,j->ni", we.kin.R[seg].v, local)
-            heels.update({(sd, float(t)): pos[i] for i, t in enumerate(strike_t)})
-
-        def heel_at(side, t):
-            return heels[(side, float(t))]
-        metrics.extend(_spatiotemporal(w, pw, name, heel_at))
-        metrics.extend(_rcof_truth(w, mass, name))
+        metrics.extend(pre["metrics"])
         return w
 
-    # several walks at slightly different speeds (cadence kept), as a subject varies
-    speeds = [p.speed + 0.05 * (k - (lab.n_walks - 1) / 2) for k in range(lab.n_walks)]
-    for k, v in enumerate(speeds):
-        walk_trial(f"walk{k + 1:02d}", "walk", lab.walk_strides, pw=replace(p, speed=v))
-    if special_trials and not treadmill:
-        T = p.stride_time
-        t_off = 2 * T + 0.5 * T + p.stance_fraction * T - T   # a right toe off in stride 2
-        pull = Pull(force=(44.5, 0.0, 0.0), start=t_off + 0.03, duration=0.5,
-                    point=(0.0, 0.0, geo.lengths["trunk"] - 0.03 * p.height))
-        walk_trial("perturbation", "perturbation", 8, pull=pull, films=False, gaps=False)
-        slip = SlipSpec(side="left", stride=3, distance=0.25, onset=0.03, duration=0.25)
-        walk_trial("slip", "slip", 6, slip=slip, films=False, gaps=False)
+    for spec in specs:
+        walk_trial(spec)
+    if pool is not None:
+        pool.shutdown()
+    if slip is not None:
         metrics.append(dict(trial="slip", side="left", cycle="", metric="slip_distance", value=slip.distance, unit="m"))
         metrics.append(dict(trial="slip", side="left", cycle="", metric="peak_slip_velocity",
                             value=1.875 * slip.distance / slip.duration, unit="m/s"))
         films_truth["perturbation"] = {"pull": asdict(pull)}
-        films_truth["slip"] = {"slip": asdict(slip), "onset_time_s": 3 * T + slip.onset}
+        films_truth["slip"] = {"slip": asdict(slip), "onset_time_s": 3 * p.stride_time + slip.onset}
 
     # ---- session.toml and truth
     lines = ['# synthetic session written by gaitlab.synth (truth in truth/)', '[subject]',

@@ -598,23 +598,35 @@ def _spectral_d2(n: int, period: float) -> np.ndarray:
     return np.real(np.fft.ifft(eig[:, None] * np.fft.fft(eye, axis=0), axis=0))
 
 
-def _trig_eval(values: np.ndarray, period: float, t: np.ndarray, t_grid0: float) -> J.Jet:
-    """The periodic trigonometric interpolant of ``values`` (grid from t_grid0 over one
-    period) and its two derivatives at times ``t`` (exact for the interpolant)."""
+def _trig_coefficients(values: np.ndarray, period: float):
+    """One-sided Fourier coefficients of periodic samples (the Nyquist term dropped, so the
+    interpolant is real) and their angular frequencies."""
     n = len(values)
-    c = np.fft.rfft(values) / n
-    k = np.arange(len(c))
+    c = np.fft.rfft(values, axis=0) / n
     if n % 2 == 0:
         c[-1] = 0.0
-    keep = np.abs(c) > 1e-14 * np.abs(c).max(initial=0.0)   # negligible harmonics add < 1e-14
-    c, k = c[keep], k[keep]
-    wk = 2 * np.pi * k / period
-    ph = np.exp(1j * np.outer(t - t_grid0, wk))     # (m, K)
-    scale = np.where(k == 0, 1.0, 2.0)
-    v = np.real(ph @ (c * scale))
-    d = np.real(ph @ (c * scale * 1j * wk))
-    dd = np.real(ph @ (c * scale * -(wk ** 2)))
-    return J.Jet(v, d, dd)
+    return c, 2 * np.pi * np.arange(len(c)) / period
+
+
+def _trig_eval(values: np.ndarray, period: float, t: np.ndarray, t_grid0: float) -> J.Jet:
+    """The periodic trigonometric interpolant of ``values`` (grid from t_grid0 over one
+    period) and its two derivatives at times ``t`` (exact for the interpolant). ``values`` may
+    hold several signals as columns (n, q): the phases are computed once for all."""
+    c, wk = _trig_coefficients(np.asarray(values, float), period)
+    scale = np.where(wk == 0, 1.0, 2.0)
+    cs = c * (scale if c.ndim == 1 else scale[:, None])
+    w = wk if c.ndim == 1 else wk[:, None]
+    ph = np.exp(1j * np.outer(np.asarray(t) - t_grid0, wk))     # (m, K)
+    return J.Jet(np.real(ph @ cs), np.real(ph @ (cs * 1j * w)), np.real(ph @ (cs * -(w ** 2))))
+
+
+def _trig_grid(values: np.ndarray, period: float) -> J.Jet:
+    """:func:`_trig_eval` at the grid's own times, by FFT: the same interpolant (Nyquist term
+    dropped), in O(n log n)."""
+    n = len(values)
+    c, wk = _trig_coefficients(np.asarray(values, float), period)
+    return J.Jet(np.fft.irfft(c * n, n=n), np.fft.irfft(c * n * 1j * wk, n=n),
+                 np.fft.irfft(c * n * -(wk ** 2), n=n))
 
 
 @dataclass
@@ -710,9 +722,13 @@ SWING_KNEE_FLOOR_DEG = 8.0
 
 
 def _knee_target(s: np.ndarray) -> np.ndarray:
-    from scipy.interpolate import PchipInterpolator
+    """:data:`KNEE_TARGET` at stance phases ``s``: a cubic smoothstep between its points (flat
+    at each, so the target never overshoots them)."""
     xs, ys = np.array(KNEE_TARGET).T
-    return PchipInterpolator(xs, ys)(np.clip(s, 0.0, 1.0))
+    s = np.clip(s, 0.0, 1.0)
+    i = np.clip(np.searchsorted(xs, s, side="right") - 1, 0, len(xs) - 2)
+    u = (s - xs[i]) / (xs[i + 1] - xs[i])
+    return ys[i] + (ys[i + 1] - ys[i]) * u * u * (3.0 - 2.0 * u)
 
 
 def _pelvis_height_target(kin: Kinematics, p: WalkerParams, geo: Geometry,
@@ -764,7 +780,7 @@ def _fit_pelvis_height(target: np.ndarray, cap: np.ndarray, period: float, mu: f
 
 def generate_walk(p: WalkerParams, *, duration: float, rate: float, t0: float = 0.0,
                   slip: SlipSpec | None = None, pull: Pull | None = None,
-                  settle: int = 5, x_start: float = 0.0, cop_share: float = 0.5,
+                  settle: int = 4, x_start: float = 0.0, cop_share: float = 0.5,
                   solve_rate: float | None = None) -> Walk:
     """Generate a walk of ``duration`` s sampled at ``rate`` Hz (whole strides are generated
     and the pelvis solve treats the trial as one period in the walker's moving frame).
@@ -814,7 +830,7 @@ def generate_walk(p: WalkerParams, *, duration: float, rate: float, t0: float = 
     def within_reach(xy, z):
         """Kinematics, with the pelvis lowered (uniformly) as far as needed for no leg to be
         straighter than the floor allows: the least Δz with |hip − Δz ẑ − ankle| ≤ floor."""
-        kin = body_kinematics(t, p, geo, xy, feet, _trig_eval(z, period, tg, t0), strict=False)
+        kin = body_kinematics(t, p, geo, xy, feet, _trig_grid(z, period), strict=False)
         if kin.reach_max <= floor:
             return kin, z
         drop = 0.0
@@ -823,7 +839,7 @@ def generate_walk(p: WalkerParams, *, duration: float, rate: float, t0: float = 
             dxy2 = np.minimum(d[:, 0] ** 2 + d[:, 1] ** 2, floor ** 2)
             drop = max(drop, float(np.max(d[:, 2] - np.sqrt(floor ** 2 - dxy2))))
         z = z - drop
-        return body_kinematics(t, p, geo, xy, feet, _trig_eval(z, period, tg, t0), strict=False), z
+        return body_kinematics(t, p, geo, xy, feet, _trig_grid(z, period), strict=False), z
 
     for it in range(n_it):
         ramp = float(np.clip((it - 2) / 4, 0.0, 1.0)) if special else 1.0
@@ -833,14 +849,14 @@ def generate_walk(p: WalkerParams, *, duration: float, rate: float, t0: float = 
             feet = {"left": foot_path(t, p, geo, "left", x0=x_start, t0=t0, slip=s_it),
                     "right": foot_path(t, p, geo, "right", x0=x_start + 0.5 * (0 if p.treadmill else p.stride_length),
                                        t0=t0 + 0.5 * T, slip=s_it)}
-        xs = _trig_eval(x - v * (tg - t0), period, tg, t0) + J.Jet(v * (tg - t0), np.full(n_grid, v), np.zeros(n_grid))
-        ys = _trig_eval(y, period, tg, t0)
+        xs = _trig_grid(x - v * (tg - t0), period) + J.Jet(v * (tg - t0), np.full(n_grid, v), np.zeros(n_grid))
+        ys = _trig_grid(y, period)
         xy = J.stack([xs, ys], -1)
         if it < min(refit):
-            kin = body_kinematics(t, p, geo, xy, feet, _trig_eval(z, period, tg, t0), strict=False)
+            kin = body_kinematics(t, p, geo, xy, feet, _trig_grid(z, period), strict=False)
         else:
             if it in refit:
-                kin = body_kinematics(t, p, geo, xy, feet, _trig_eval(z, period, tg, t0), strict=False)
+                kin = body_kinematics(t, p, geo, xy, feet, _trig_grid(z, period), strict=False)
                 target, cap = _pelvis_height_target(kin, p, geo, kin.origin["pelvis"].v[:, 2])
                 z_fit = _fit_pelvis_height(target, cap, period, PELVIS_Z_SMOOTHING)
                 z = z + RELAX * (z_fit - z)        # part-way: the horizontal path follows
@@ -866,8 +882,8 @@ def generate_walk(p: WalkerParams, *, duration: float, rate: float, t0: float = 
         sol = np.linalg.solve(A, np.column_stack([rhs_x - lin, rhs_y]))
         x, y = sol[:, 0] + lin, sol[:, 1]
     # the last horizontal update moved the hips a little: keep every leg within reach
-    xs = _trig_eval(x - v * (tg - t0), period, tg, t0) + J.Jet(v * (tg - t0), np.full(n_grid, v), np.zeros(n_grid))
-    _, z = within_reach(J.stack([xs, _trig_eval(y, period, tg, t0)], -1), z)
+    xs = _trig_grid(x - v * (tg - t0), period) + J.Jet(v * (tg - t0), np.full(n_grid, v), np.zeros(n_grid))
+    _, z = within_reach(J.stack([xs, _trig_grid(y, period)], -1), z)
     return _finish(p, geo, params, mass, t0, period, x, y, z, rate, duration, slip, pull, x_start)
 
 
@@ -886,10 +902,9 @@ def evaluate(p, geo, params, mass, t0, period, x_grid, y_grid, z_grid, times, sl
     n_grid = len(x_grid)
     tg = t0 + np.arange(n_grid) * (period / n_grid)
     t = J.time_jet(times)
-    xs = _trig_eval(x_grid - v * (tg - t0), period, times, t0) + \
-        J.Jet(v * (times - t0), np.full(len(times), v), np.zeros(len(times)))
-    ys = _trig_eval(y_grid, period, times, t0)
-    zs = _trig_eval(z_grid, period, times, t0)
+    xyz = _trig_eval(np.column_stack([x_grid - v * (tg - t0), y_grid, z_grid]), period, times, t0)
+    xs = xyz[:, 0] + J.Jet(v * (times - t0), np.full(len(times), v), np.zeros(len(times)))
+    ys, zs = xyz[:, 1], xyz[:, 2]
     T = p.stride_time
     feet = {"left": foot_path(t, p, geo, "left", x0=x_start, t0=t0, slip=slip),
             "right": foot_path(t, p, geo, "right", x0=x_start + 0.5 * (0 if p.treadmill else p.stride_length),
