@@ -74,12 +74,12 @@ def test_angular_momentum_and_momentum_balance_on_exact_states(session):
     assert (rms < 0.005).all()
 
 
-def _run(session, name, kind, cutoff_hz=None):
+def _run(session, name, kind, cutoff_hz=None, marker_cutoff_hz=6.0):
     meta = json.loads((session / "truth" / "truth.json").read_text())
     t = gaitlab.read_trial(session / f"{name}.c3d", kind=kind)
     s = meta["subject"]
     t = replace(t, subject=replace(t.subject, mass=s["mass_kg"], height=s["height_m"], sex=s["sex"]))
-    fm = filtered_markers(t)
+    fm = filtered_markers(t, cutoff_hz=marker_cutoff_hz)
     w = wrenches(t, fm)
     g = gait_events(t, fm, w)
     jc = joint_centres(t, fm, segment_poses(t, fm))
@@ -89,14 +89,20 @@ def _run(session, name, kind, cutoff_hz=None):
     return b, rows, g, jl
 
 
-def test_rcof_noise_free_equals_truth_metrics(tmp_path):
+@pytest.fixture(scope="module")
+def quiet(tmp_path_factory):
+    """One walk in a noise-free lab (no marker or plate noise, no gaps)."""
+    return write_session(tmp_path_factory.mktemp("quiet"), seed=5, special_trials=False,
+                         lab=LabConfig(n_walks=1, marker_noise=0.0, plate_noise=0.0, gap_markers=0))
+
+
+def test_rcof_noise_free_equals_truth_metrics(quiet):
     """Noise-free lab: every loading and push-off RCOF peak the stage reports (plates read
     from the file, assigned to the feet, peaks in the stance windows of the detected events)
     equals the row of ``truth_metrics.csv`` (exact foot loads, exact events) within 0.5 % (issue),
     same side and cycle numbering."""
     import csv
-    folder = write_session(tmp_path, seed=5, special_trials=False,
-                           lab=LabConfig(n_walks=1, marker_noise=0.0, plate_noise=0.0, gap_markers=0))
+    folder = quiet
     truth = {(r["side"], int(r["cycle"]), r["metric"]): float(r["value"])
              for r in csv.DictReader(open(folder / "truth" / "truth_metrics.csv"))
              if r["trial"] == "walk01" and r["metric"].startswith("peak_rcof")}
@@ -105,6 +111,27 @@ def test_rcof_noise_free_equals_truth_metrics(tmp_path):
     err = {k: v / truth[k] - 1 for k, v in got.items()}
     print("RCOF vs truth_metrics (%):", {f"{s} {c} {m[10:]}": round(100 * e, 4) for (s, c, m), e in err.items()})
     assert len(err) >= 4 and max(abs(e) for e in err.values()) < 0.005
+
+
+def test_limits_and_margins_noise_free(quiet):
+    """Noise-free lab, markers and body dynamics at 20 Hz (no noise to filter): the sagittal
+    placement limit of every step within 0.5 % of stride (issue: 0.5 %) and the frontal within
+    0.5 % of step width of the limits from the walker's exact H, COM and COPs over the same
+    double support; the AP and ML margins of stability within 1 mm of heel − XcoM and of the
+    lateral foot marker − XcoM from the exact COM and markers. The walker's segments are placed by the body model's own rules, so what is
+    left is measurement: joint centres, tracking, differentiation. (At the 6 Hz marker default
+    the filtered heel is ~3 mm off at heel strike, where it stops sharply.)"""
+    z, meta = _truth(quiet, "walk01")
+    b, rows, g, jl = _run(quiet, "walk01", "walk", cutoff_hz=20.0, marker_cutoff_hz=20.0)
+    lims = _limit_errors(z, meta, rows, g)
+    assert len(lims) >= 2
+    for side, c, d_sag, d_fr, measured in lims:
+        assert abs(d_sag) < 0.5, (side, c, d_sag)
+        if d_fr is not None:
+            assert abs(d_fr) < 0.5, (side, c, d_fr)
+    mos_err, com_err, vel_err, ml_err = _mos_errors(z, b, rows, g, jl)
+    assert len(mos_err) >= 6 and np.abs(mos_err).max() < 0.001
+    assert len(ml_err) >= 6 and np.abs(ml_err).max() < 0.001
 
 
 def test_walk_against_truth_with_default_noise(session):
@@ -149,9 +176,28 @@ def test_walk_against_truth_with_default_noise(session):
                 n_r += 1
     assert n_r == 3
     # placement limits from the exact quantities, over the same double support
-    steps = [(s, c) for (s, c, k) in rows if k == "placement_limit_sagittal"]
-    assert steps
-    for side, c in steps:
+    lims = _limit_errors(z, meta, rows, g)
+    assert lims
+    for side, c, d_sag, d_fr, measured in lims:
+        if measured:
+            assert abs(d_sag) < 1.0
+        if d_fr is not None:
+            assert abs(d_fr) < 5.0
+    # the XcoM can be no better than the body model's COM (de Leva placements differ from the
+    # walker's by millimetres): the margin's error stays within the COM and velocity errors
+    mos_err, com_err, vel_err, _ = _mos_errors(z, b, rows, g, jl)
+    assert len(mos_err) >= 6
+    assert np.abs(mos_err).max() < com_err + vel_err + 0.001
+
+
+def _limit_errors(z, meta, rows, g):
+    """Per step with a sagittal limit: (side, cycle, its error in % of stride against the limit
+    from the exact H, COM and COPs over the same double support, the frontal limit's error in %
+    of step width (or None), whether the weight shift was measured)."""
+    m = meta["subject"]["mass_kg"]
+    tt = z["time"]
+    out = []
+    for side, c in [(s, c) for (s, c, k) in rows if k == "placement_limit_sagittal"]:
         other = "right" if side == "left" else "left"
         t0 = g.events.of("foot_strike", side)[c - 1]
         c_off = g.events.of("foot_off", other)
@@ -168,8 +214,7 @@ def test_walk_against_truth_with_default_noise(session):
               f"of stride (error {d_sag:+.2f} % of stride), placement "
               f"{rows.get((side, c, 'placement_sagittal_pct_stride'), np.nan):.2f} %, "
               f"weight shift measured: {rows[(side, c, 'placement_weight_shift_measured')]:.0f}")
-        if rows[(side, c, "placement_weight_shift_measured")]:
-            assert abs(d_sag) < 1.0
+        d_fr = None
         if (side, c, "placement_limit_frontal") in rows:
             t_next = g.events.of("foot_strike", other)
             t_next = t_next[t_next > c_off][0]
@@ -179,8 +224,15 @@ def test_walk_against_truth_with_default_noise(session):
             d_fr = 100 * (rows[(side, c, "placement_limit_frontal")] - limy) / abs(F2[1] - F1[1])
             print(f"   frontal limit {rows[(side, c, 'placement_limit_frontal_pct_step_width')]:.1f} % of step "
                   f"width (error {d_fr:+.2f} % of step width)")
-            assert abs(d_fr) < 5.0
-    # margin of stability at each foot strike, from the exact COM and heel markers
+        out.append((side, c, d_sag, d_fr, bool(rows[(side, c, "placement_weight_shift_measured")])))
+    return out
+
+
+def _mos_errors(z, b, rows, g, jl):
+    """AP and ML margins of stability at each foot strike against heel − XcoM and lateral
+    marker − XcoM from the exact COM and markers (the stage's own leg length and ω₀): the AP
+    errors, the largest model COM x and velocity-term errors, and the ML errors (m)."""
+    tt = z["time"]
     leg = float(b.notes["leg_length"].split(":")[1].split("m")[0])
     w0 = np.sqrt(9.81 / (1.2 * leg))
     labels = [str(x) for x in z["marker_labels"]]
@@ -188,19 +240,24 @@ def test_walk_against_truth_with_default_noise(session):
     body = am_of(jl.states)
     com_err = np.abs(np.interp(tt, jl.time, body.com[:, 0]) - z["com"][:, 0])[10:-10]
     vel_err = np.abs(np.interp(tt, jl.time, body.com_vel[:, 0]) - z["com_vel"][:, 0])[10:-10] / w0
-    mos_err = []
+    from gaitlab.forceplates import foot_marker
+    mos_err, ml_err = [], []
+    xi = z["com"] + z["com_vel"] / w0
     for (side, c, metric), v in rows.items():
+        if metric not in ("mos_ap", "mos_ml"):
+            continue
+        t0 = g.events.of("foot_strike", side)[c - 1]
         if metric == "mos_ap":
-            t0 = g.events.of("foot_strike", side)[c - 1]
             heel = z["markers_clean"][:, labels.index(f"{side[0].upper()}HEE"), 0]
-            xi = z["com"][:, 0] + z["com_vel"][:, 0] / w0
-            mos_err.append(v - np.interp(t0, tt, heel - xi))
-    print(f"MoS AP errors (mm): {np.round(1e3 * np.array(mos_err), 1)}; model COM x error up to "
-          f"{1e3 * com_err.max():.1f} mm, velocity term up to {1e3 * vel_err.max():.1f} mm")
-    # the XcoM can be no better than the body model's COM (de Leva placements differ from the
-    # walker's by millimetres): the margin's error stays within the COM and velocity errors
-    assert len(mos_err) >= 6
-    assert np.abs(mos_err).max() < com_err.max() + vel_err.max() + 0.001
+            mos_err.append(v - np.interp(t0, tt, heel - xi[:, 0]))
+        else:
+            lat = z["markers_clean"][:, labels.index(foot_marker(dict.fromkeys(labels, np.zeros((1, 3))),
+                                                                 side[0].upper(), "lateral")), 1]
+            d = lat - xi[:, 1] if side == "left" else xi[:, 1] - lat
+            ml_err.append(v - np.interp(t0, tt, d))
+    print(f"MoS AP errors (mm): {np.round(1e3 * np.array(mos_err), 1)}, ML: {np.round(1e3 * np.array(ml_err), 1)}; "
+          f"model COM x error up to {1e3 * com_err.max():.1f} mm, velocity term up to {1e3 * vel_err.max():.1f} mm")
+    return np.array(mos_err), com_err.max(), vel_err.max(), np.array(ml_err)
 
 
 def test_perturbation_recovery_and_slip(session):
