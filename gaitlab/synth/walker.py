@@ -782,8 +782,9 @@ def generate_walk(p: WalkerParams, *, duration: float, rate: float, t0: float = 
                   slip: SlipSpec | None = None, pull: Pull | None = None,
                   settle: int = 4, x_start: float = 0.0, cop_share: float = 0.5,
                   solve_rate: float | None = None) -> Walk:
-    """Generate a walk of ``duration`` s sampled at ``rate`` Hz (whole strides are generated
-    and the pelvis solve treats the trial as one period in the walker's moving frame).
+    """Generate a walk of ``duration`` s sampled at ``rate`` Hz (the pelvis solve treats one
+    stride, or with a slip or pull the whole trial in whole strides, as one period in the
+    walker's moving frame).
 
     The pelvis height is set, once the horizontal path has settled and again as it converges,
     so that the leg bearing the body follows a normal stance knee pattern (:data:`KNEE_TARGET`),
@@ -800,7 +801,9 @@ def generate_walk(p: WalkerParams, *, duration: float, rate: float, t0: float = 
     params = inertia(p, geo)
     mass = sum(sp.mass for sp in params.values())
     T = p.stride_time
-    n_str = int(np.ceil(duration / T))
+    # a plain walk repeats every stride (in the walker's moving frame): solve one stride, which
+    # is exact for all of them; a slip or pull makes the whole trial one period
+    n_str = 1 if slip is None and pull is None else int(np.ceil(duration / T))
     period = n_str * T
     # the pelvis path is a trigonometric polynomial, exact at any output rate; a grid coarser
     # than the output lets the COP stray further from the nominal path (50 Hz: 14 mm, 100: 2 mm)
