@@ -382,15 +382,26 @@ def write_session(folder: str | os.PathLike, *, seed: int = 0, treadmill: bool =
     trial, in one stream; and linear algebra runs on one thread per process, so that its
     rounding does not depend on the machine's core count.
     """
+    from concurrent.futures import ThreadPoolExecutor
+
     from threadpoolctl import threadpool_limits
     with threadpool_limits(limits=1):
-        return _write_session(folder, seed=seed, treadmill=treadmill, params=params, lab=lab,
-                              subject_id=subject_id, session_id=session_id,
-                              special_trials=special_trials, jobs=jobs)
+        pool = _pool(jobs)
+        # files are written by a thread while the next trial is computed (C3D encoding and
+        # zlib release the interpreter; what is written does not depend on the order)
+        writer = ThreadPoolExecutor(max_workers=1)
+        try:
+            return _write_session(folder, seed=seed, treadmill=treadmill, params=params, lab=lab,
+                                  subject_id=subject_id, session_id=session_id,
+                                  special_trials=special_trials, pool=pool, writer=writer)
+        finally:
+            writer.shutdown()
+            if pool is not None:
+                pool.shutdown(cancel_futures=True)
 
 
 def _write_session(folder, *, seed, treadmill, params, lab, subject_id, session_id, special_trials,
-                   jobs) -> Path:
+                   pool, writer) -> Path:
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     tdir = folder / "truth"
@@ -408,6 +419,7 @@ def _write_session(folder, *, seed, treadmill, params, lab, subject_id, session_
     subject = Subject(id=subject_id, mass=round(mass, 6), height=p.height, sex=p.sex)
     metrics: list[dict] = []
     trials_toml: list[tuple[str, str, str, dict]] = []
+    written = []
     z_stand = standing_height(geo)
     films_truth = {}
 
@@ -422,7 +434,7 @@ def _write_session(folder, *, seed, treadmill, params, lab, subject_id, session_
             gap_mask = np.concatenate([gap_mask, np.zeros((len(times), len(pts)), bool)], axis=1)
         trial = Trial(markers=Markers(labels, noisy, lab.point_rate, 1), analogs=analog,
                       force_plates=tuple(plates), events=events, subject=subject, name=name, kind=kind)
-        write_c3d(trial, folder / f"{name}.c3d")
+        written.append(writer.submit(write_c3d, trial, folder / f"{name}.c3d"))
         pressure = {}
         for side, film in (films or {}).items():
             if isinstance(film, str):          # written already, by the walk's worker
@@ -435,7 +447,7 @@ def _write_session(folder, *, seed, treadmill, params, lab, subject_id, session_
         truth_arrays["markers_clean"] = clean
         truth_arrays["marker_labels"] = np.array(labels)
         truth_arrays["marker_gaps"] = gap_mask
-        np.savez_compressed(tdir / f"{name}.npz", **truth_arrays)
+        written.append(writer.submit(np.savez_compressed, tdir / f"{name}.npz", **truth_arrays))
         trials_toml.append((name, f"{name}.c3d", kind, pressure))
         dur = len(times) / lab.point_rate
         metrics.append(dict(trial=name, side="", cycle="", metric="trial_duration", value=dur, unit="s"))
@@ -475,7 +487,6 @@ def _write_session(folder, *, seed, treadmill, params, lab, subject_id, session_
         specs += [dict(name="perturbation", kind="perturbation", strides=8, pw=p, slip=None, pull=pull,
                        films=False, gaps=False),
                   dict(name="slip", kind="slip", strides=6, pw=p, slip=slip, pull=None, films=False, gaps=False)]
-    pool = _pool(jobs)
     pending = {}
     if pool is not None:
         for spec in sorted(specs, key=lambda sp: -sp["strides"]):
@@ -594,8 +605,8 @@ def _write_session(folder, *, seed, treadmill, params, lab, subject_id, session_
 
     for spec in specs:
         walk_trial(spec)
-    if pool is not None:
-        pool.shutdown()
+    for f in written:
+        f.result()                         # a failed write raises here
     if slip is not None:
         metrics.append(dict(trial="slip", side="left", cycle="", metric="slip_distance", value=slip.distance, unit="m"))
         metrics.append(dict(trial="slip", side="left", cycle="", metric="peak_slip_velocity",
