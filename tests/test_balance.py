@@ -113,25 +113,32 @@ def test_rcof_noise_free_equals_truth_metrics(quiet):
     assert len(err) >= 4 and max(abs(e) for e in err.values()) < 0.005
 
 
-def test_limits_and_margins_noise_free(quiet):
-    """Noise-free lab, markers and body dynamics at 20 Hz (no noise to filter): the sagittal
-    placement limit of every step within 0.5 % of stride (issue: 0.5 %) and the frontal within
-    0.5 % of step width of the limits from the walker's exact H, COM and COPs over the same
-    double support; the AP and ML margins of stability within 1 mm of heel − XcoM and of the
-    lateral foot marker − XcoM from the exact COM and markers. The walker's segments are placed by the body model's own rules, so what is
-    left is measurement: joint centres, tracking, differentiation. (At the 6 Hz marker default
-    the filtered heel is ~3 mm off at heel strike, where it stops sharply.)"""
+def test_limits_and_margins_noise_free_equal_truth_metrics(quiet):
+    """Noise-free lab, markers and body dynamics at 20 Hz (no noise to filter): every
+    foot-placement limit and margin of stability the stage reports equals its row of
+    ``truth_metrics.csv`` (the same definitions applied to the walker's exact COM, H, foot loads,
+    COPs, markers and events) within 0.5 % (issue): the sagittal limit and placement as % of
+    stride, the frontal limit as % of step width, the AP and ML margins of stability (measured
+    within 0.2 %, 0.14 %, 0.27 % and 0.1 %); the sagittal placement margin, a difference of two
+    near-equal positions, within 0.5 % of stride (measured 2 mm). The walker's segments are
+    placed by the body model's own rules, so what is left is measurement: joint centres,
+    tracking, differentiation, event detection. At the 6 Hz marker default the filtered heel is
+    3 mm off at heel strike, where it stops sharply (MoS AP 1.5 % off)."""
+    import csv
     z, meta = _truth(quiet, "walk01")
+    truth = {(r["side"], int(r["cycle"]), r["metric"]): float(r["value"])
+             for r in csv.DictReader(open(quiet / "truth" / "truth_metrics.csv"))
+             if r["trial"] == "walk01" and r["cycle"]}
     b, rows, g, jl = _run(quiet, "walk01", "walk", cutoff_hz=20.0, marker_cutoff_hz=20.0)
-    lims = _limit_errors(z, meta, rows, g)
-    assert len(lims) >= 2
-    for side, c, d_sag, d_fr, measured in lims:
-        assert abs(d_sag) < 0.5, (side, c, d_sag)
-        if d_fr is not None:
-            assert abs(d_fr) < 0.5, (side, c, d_fr)
-    mos_err, com_err, vel_err, ml_err = _mos_errors(z, b, rows, g, jl)
-    assert len(mos_err) >= 6 and np.abs(mos_err).max() < 0.001
-    assert len(ml_err) >= 6 and np.abs(ml_err).max() < 0.001
+    relative = ("placement_limit_sagittal_pct_stride", "placement_sagittal_pct_stride",
+                "placement_limit_frontal_pct_step_width", "mos_ap", "mos_ml")
+    err = {k: v / truth[k] - 1 for k, v in rows.items() if k[2] in relative}
+    print("limits and margins vs truth_metrics (%):", {f"{s} {c} {m}": round(100 * e, 3) for (s, c, m), e in err.items()})
+    assert {k[2] for k in err} == set(relative)
+    assert max(abs(e) for e in err.values()) < 0.005
+    stride = np.mean([r["value"] for r in g.spatiotemporal if r["metric"] == "stride_length"])
+    margins = [(v - truth[k]) / stride for k, v in rows.items() if k[2] == "placement_margin_sagittal"]
+    assert margins and max(abs(e) for e in margins) < 0.005
 
 
 def test_walk_against_truth_with_default_noise(session):

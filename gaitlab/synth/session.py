@@ -259,6 +259,84 @@ def _film(w_film: Walk, side: str, geo, lab: LabConfig, layout) -> PressureFrame
     return PressureFrames(vals, pitch=layout.pitch, rate=lab.film_rate, side=side, mask=layout.mask)
 
 
+def _balance_truth(w: Walk, we: Walk, strike_t: np.ndarray, mass: float, trial: str, mset: dict,
+                   stride_by_side: dict) -> list[dict]:
+    """Exact foot-placement limits and margins of stability, defined as the balance stage
+    defines them (METHODS §8, Hof et al. 2005) but from the walker's exact COM, H, foot loads,
+    COPs, markers and events: per leading foot strike, the sagittal limit over the double
+    support with the exact weight shift G = Fz_lead / (Fz_lead + Fz_trail), as % of stride from
+    the trailing foot's own placement, and the frontal limit over the first half of the
+    following swing, as % of step width; per foot strike the AP (heel) and ML (MT5) margins,
+    with the leg length the stage uses when none is given (the hip centres' 95th-percentile
+    height). ``we`` is the walker evaluated at ``strike_t``; numbering as the stage's."""
+    from ..balance import extrapolated_com, placement_limit_frontal, placement_limit_sagittal
+    t = w.t
+    com, com_acc, H = w.dyn.com.v, w.dyn.com.dd, w.dyn.H
+    force = {s: np.nan_to_num(w.foot_force[s]) for s in ("left", "right")}
+    total = force["left"] + force["right"]
+    other = {"left": "right", "right": "left"}
+    hips = np.concatenate([w.kin.origin[s].v[:, 2] for s in ("thigh_l", "thigh_r")])
+    leg = float(np.percentile(hips, 95))
+
+    def cop(side, when):
+        return np.array([np.interp(when, t, w.foot_cop[side][:, k]) for k in range(3)])
+
+    def marker(label, i):
+        seg, local = mset[label]
+        return we.kin.origin[seg].v[i] + we.kin.R[seg].v[i] @ local
+
+    rows = []
+    for side in ("left", "right"):
+        S = side[0].upper()
+        fs, fo = w.events[side]["foot_strike"], w.events[side]["foot_off"]
+        cfs, cfo = w.events[other[side]]["foot_strike"], w.events[other[side]]["foot_off"]
+        for c, t0 in enumerate(fs, start=1):
+            if not (t[0] <= t0 <= t[-1]):
+                continue
+            if t[0] + 0.05 <= t0 <= t[-1] - 0.05:
+                i = int(np.flatnonzero(np.isclose(strike_t, t0))[0])
+                xi = extrapolated_com(we.dyn.com.v[i:i + 1], we.dyn.com.d[i:i + 1], leg_length=leg)[0]
+                lat = marker(f"{S}MT5", i)[1]
+                rows += [dict(trial=trial, side=side, cycle=c, metric="mos_ap", unit="m",
+                              value=float(marker(f"{S}HEE", i)[0] - xi[0])),
+                         dict(trial=trial, side=side, cycle=c, metric="mos_ml", unit="m",
+                              value=float(lat - xi[1] if side == "left" else xi[1] - lat))]
+            c_off = cfo[(cfo > t0) & (cfo <= t[-1])]
+            if not c_off.size:
+                continue
+            c_off = float(c_off[0])
+            trail = other[side]
+            F1, F2 = cop(trail, t0), cop(side, c_off)
+            if not (np.isfinite(F1).all() and np.isfinite(F2).all()):
+                continue
+            with np.errstate(invalid="ignore", divide="ignore"):
+                Gt = np.clip(np.nan_to_num(force[side][:, 2] / (force[side][:, 2] + force[trail][:, 2])), 0, 1)
+            lim = placement_limit_sagittal(t, mass=mass, com=com, com_acc=com_acc, H=H, force=total,
+                                           cop_trailing_hs=F1, weight_shift=Gt, strike=t0, toe_off=c_off)
+            rows += [dict(trial=trial, side=side, cycle=c, metric="placement_limit_sagittal", unit="m", value=lim),
+                     dict(trial=trial, side=side, cycle=c, metric="placement_margin_sagittal", unit="m",
+                          value=float(F2[0] - lim))]
+            prev_off = fo[fo < t0]
+            stride = stride_by_side.get(side)
+            if prev_off.size and stride:
+                ref = cop(trail, prev_off[-1])
+                if np.isfinite(ref[0]):
+                    rows += [dict(trial=trial, side=side, cycle=c, metric="placement_limit_sagittal_pct_stride",
+                                  unit="%", value=float(100 * (lim - ref[0]) / stride)),
+                             dict(trial=trial, side=side, cycle=c, metric="placement_sagittal_pct_stride",
+                                  unit="%", value=float(100 * (F2[0] - ref[0]) / stride))]
+            t_next = cfs[cfs > c_off]
+            if t_next.size and t_next[0] <= t[-1]:
+                ms = 0.5 * (c_off + t_next[0])
+                limy = placement_limit_frontal(t, mass=mass, com=com, com_acc=com_acc, H=H, force=force[side],
+                                               toe_off=c_off, mid_swing=ms)
+                width = F2[1] - F1[1]
+                rows += [dict(trial=trial, side=side, cycle=c, metric="placement_limit_frontal", unit="m", value=limy),
+                         dict(trial=trial, side=side, cycle=c, metric="placement_limit_frontal_pct_step_width",
+                              unit="%", value=float(100 * (limy - F1[1]) / width))]
+    return rows
+
+
 def _walk_exact(folder: Path, name: str, pw: WalkerParams, lab: LabConfig, strides: int, slip, pull,
                 films: bool) -> dict:
     """Everything of a walking trial that needs no random numbers: the walk at the capture
@@ -308,7 +386,11 @@ def _walk_exact_1(folder, name, pw, lab, strides, slip, pull, films) -> dict:
         seg, local = mset[f"{sd[0].upper()}HEE"]
         pos = we.kin.origin[seg].v + np.einsum("nij,j->ni", we.kin.R[seg].v, local)
         heels.update({(sd, float(t)): pos[i] for i, t in enumerate(strike_t)})
-    out["metrics"] = _spatiotemporal(w, pw, name, lambda side, t: heels[(side, float(t))]) + _rcof_truth(w, mass, name)
+    spatio = _spatiotemporal(w, pw, name, lambda side, t: heels[(side, float(t))])
+    strides = {sd: float(np.mean([r["value"] for r in spatio if r["metric"] == "stride_length" and r["side"] == sd]))
+               for sd in ("left", "right") if any(r["metric"] == "stride_length" and r["side"] == sd for r in spatio)}
+    out["metrics"] = (spatio + _rcof_truth(w, mass, name)
+                      + _balance_truth(w, we, strike_t, mass, name, mset, strides))
     return out
 
 
