@@ -104,10 +104,10 @@ def test_peak_moments_with_default_noise(session, truth):
     """Default marker and plate noise, kinetics cut-off 15 Hz for markers and plates alike:
     peak sagittal ankle, knee and hip moments over stance within 5 % (the issue's figure) of the
     truth low-passed at the same 15 Hz — the pipeline's own error, from noise and estimation
-    (measured on this seed: hip 1.0 %, knee 4.1 %, ankle 0.1 %). Against the raw truth the
+    (measured on this seed: hip 1.0 %, knee 4.2 %, ankle 0.1 %). Against the raw truth the
     issue's 5 % is NOT met for the hip: the walker's moments carry a 40 ms transient late in
     stance (its pelvis turns upward sharply as the swing foot lands, a synthetic artefact), which
-    any filter cuts — raw errors hip 12–15 %, knee ≤ 5 %, ankle ≤ 5 % at 15 Hz (note; the issue
+    any filter cuts — raw errors hip 12–15 %, knee ≤ 5.2 %, ankle ≤ 5 % at 15 Hz (note; the issue
     stays open). At the 6 Hz default the stance curves follow the band-limited truth (r > 0.99)."""
     from gaitlab.signal import lowpass
     z, meta = truth
