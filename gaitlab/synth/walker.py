@@ -713,8 +713,10 @@ KNEE_TARGET = ((0.0, 5.0), (0.22, 17.0), (0.45, 9.0), (0.62, 5.0), (0.84, 14.0),
 #: penalty (s⁴) on the pelvis height's second derivative: harmonics of angular frequency ω
 #: are kept by 1 / (1 + μω⁴) (the step frequency by 0.82, its second harmonic by 0.22)
 PELVIS_Z_SMOOTHING = 1e-5
+#: solve iterations on which the pelvis height is refitted, and how far each refit moves it
+#: towards the fit (the horizontal path follows between refits)
 REFITS, RELAX = (2, 3, 4, 5, 6), 0.7
-#: least knee flexion (deg) any leg is given: the pelvis is lowered where a leg would be straighter
+#: least knee flexion (deg) a leg in stance is given: the pelvis is lowered where it would be straighter
 KNEE_FLOOR_DEG = 4.0
 #: the same for a leg in swing: a leg driven by its ankle's path near full extension turns its
 #: knee ever faster (IK is singular there), so swing stops short of it
