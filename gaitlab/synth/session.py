@@ -523,7 +523,10 @@ def _write_session(folder, *, seed, treadmill, params, lab, subject_id, session_
                 pressure[side] = film
                 continue
             fname = f"{name}_{side[0].upper()}.asf"
-            write_asf(film, folder / fname, comment=f"synthetic {side} film of {name}")
+            if pool is not None:               # formatting text is slow: let a worker do it
+                written.append(pool.submit(write_asf, film, folder / fname, comment=f"synthetic {side} film of {name}"))
+            else:
+                write_asf(film, folder / fname, comment=f"synthetic {side} film of {name}")
             pressure[side] = fname
         truth_arrays = dict(truth_arrays)
         truth_arrays["markers_clean"] = clean
