@@ -295,19 +295,22 @@ def _hermite7(u: J.Jet, a: J.Jet, b: J.Jet, ja: np.ndarray, jb: np.ndarray, dura
     return out
 
 
-def _stance_jerk(at: float, k, p: WalkerParams, geo: Geometry, side: str, x0: float, slip,
-                 h: float = 1e-4):
-    """Third time derivatives of the MTP joint's position and of the foot elevation at stance
-    phase ``at`` (0 or 1), by a one-sided difference of their exact accelerations."""
+def _stance_end(at: float, k, p: WalkerParams, geo: Geometry, side: str, x0: float, slip,
+                h: float = 1e-4):
+    """The state of stance ``k`` at its phase ``at`` (0: heel strike, 1: toe off) that a swing
+    starts from or ends in: the MTP joint's position and the foot elevation as Jets (value,
+    velocity, acceleration, exact), and their third time derivatives, by a one-sided difference
+    of the exact accelerations."""
     ts = p.stance_fraction * p.stride_time
     n = np.shape(k)
-    out = []
+    states = []
     for s0 in (at, at + (h if at == 0 else -h)):
         sj = J.Jet(np.full(n, s0), np.full(n, 1.0 / ts), np.zeros(n))
         R, A, e, _, _ = _stance(sj, k, p, geo, side, x0, slip)
-        out.append((apply(R, A, geo.mtp).dd, e.dd))
+        states.append((apply(R, A, geo.mtp), e))
+    (M, e), (M_h, e_h) = states
     sgn = 1.0 if at == 0 else -1.0
-    return tuple(sgn * (q1 - q0) / (h * ts) for q0, q1 in zip(*out))
+    return M, e, sgn * (M_h.dd - M.dd) / (h * ts), sgn * (e_h.dd - e.dd) / (h * ts)
 
 
 def _stance(s: J.Jet, k: np.ndarray, p: WalkerParams, geo: Geometry, side: str, x0: float,
@@ -344,14 +347,15 @@ def foot_path(t: J.Jet, p: WalkerParams, geo: Geometry, side: str, *, x0: float,
     """Pose of one foot and its toes over time (see the module docstring).
 
     Stance (:func:`_stance`) rolls over the heel, lies flat and rolls over the forefoot; the foot
-    strikes while rolling down and leaves while rolling up, as feet do. Swing is a quintic
-    Hermite in time of the ankle position and the foot elevation from the toe-off state to the
-    next heel-strike state (position, velocity, acceleration), so the path is C2 through both
-    events, plus :data:`CLEARANCE`; the toes relax from their toe-off extension.
+    strikes while rolling down and leaves while rolling up, as feet do. Swing is a septic
+    Hermite in time of the MTP joint's position and of the foot elevation from the toe-off
+    state to the next heel-strike state (:func:`_stance_end`: value, velocity, acceleration,
+    jerk), so the path is C3 through both events, plus the early-swing :data:`LIFT`,
+    :data:`SWING_LEAD` and :data:`SWING_PITCH_UP`; the toes go from flat to in line with the
+    foot, never pointing down.
     """
     T, ts = p.stride_time, p.stance_fraction * p.stride_time
     t_sw = T - ts
-    yaw = np.deg2rad(p.toe_out_deg) * (1 if side == "left" else -1)
     tv = t.v
     k = np.floor((tv - t0) / T)
     tau = tv - t0 - k * T                              # time since this cycle's heel strike
@@ -364,14 +368,9 @@ def foot_path(t: J.Jet, p: WalkerParams, geo: Geometry, side: str, *, x0: float,
 
     # swing: from the state at this stance's toe off to the state at the next heel strike
     n = t.shape
-    s_to = J.Jet(np.ones(n), np.full(n, 1.0 / ts), np.zeros(n))
-    s_hs = J.Jet(np.zeros(n), np.full(n, 1.0 / ts), np.zeros(n))
-    R0, A0, e0, _, _ = _stance(s_to, k, p, geo, side, x0, slip)
-    R1, A1, e1, _, _ = _stance(s_hs, k + 1, p, geo, side, x0, slip)
-    M0, M1 = apply(R0, A0, geo.mtp), apply(R1, A1, geo.mtp)
+    M0, e0, jM0, je0 = _stance_end(1.0, k, p, geo, side, x0, slip)
+    M1, e1, jM1, je1 = _stance_end(0.0, k + 1, p, geo, side, x0, slip)
     u = clip01((t - (t_hs + ts)) * (1.0 / t_sw))
-    jM0, je0 = _stance_jerk(1.0, k, p, geo, side, x0, slip)
-    jM1, je1 = _stance_jerk(0.0, k + 1, p, geo, side, x0, slip)
     # the MTP joint (the foot's lowest point after toe off) by Hermite, lifted early in swing
     # (u⁴(1 − u)^m: no third-derivative jump at toe off either)
     m = 4.0 * (1.0 - LIFT_PEAK) / LIFT_PEAK          # u⁴(1 − u)^m peaks at LIFT_PEAK
@@ -379,17 +378,16 @@ def foot_path(t: J.Jet, p: WalkerParams, geo: Geometry, side: str, *, x0: float,
     early = u2 * u2 * _power(1.0 - u, m) * (1.0 / (LIFT_PEAK ** 4 * (1.0 - LIFT_PEAK) ** m))
     bump = early * LIFT
     lead = early * SWING_LEAD
-    fwd = rot("z", J.const(np.full(n, yaw))).v[:, :, 0]        # the foot's forward direction
+    fwd = Rz.v[:, :, 0]                                  # the foot's forward direction
     M_sw = _hermite7(u, M0, M1, jM0, jM1, t_sw) + J.stack([lead * fwd[:, 0], lead * fwd[:, 1], bump], -1)
     e_sw = _hermite7(u, e0, e1, je0, je1, t_sw) + early * SWING_PITCH_UP
-    Rz0 = rot("z", J.const(np.full(n, yaw)))
-    R_sw = J.matmul(Rz0, rot("y", -e_sw))
+    R_sw = J.matmul(Rz, rot("y", -e_sw))
     A_sw = M_sw - J.matmul(R_sw, vec(np.broadcast_to(geo.mtp, n + (3,))))
     mtp_sw = M_sw
     # toes: flat and at rest at toe off, in line with the foot at heel strike, never pointing down
     zero = J.const(np.zeros(n))
     e_toes = _hermite7(u, zero, e1, np.zeros(n), je1, t_sw)
-    R_toes_sw = J.matmul(Rz0, rot("y", -e_toes))
+    R_toes_sw = J.matmul(Rz, rot("y", -e_toes))
 
     R = where(stance, R_st, R_sw)
     ankle = where(stance, A_st, A_sw)
@@ -411,6 +409,14 @@ def foot_path(t: J.Jet, p: WalkerParams, geo: Geometry, side: str, *, x0: float,
                     nominal_cop=cop, strikes=strikes, offs=strikes + ts)
 
 
+def _feet(t: J.Jet, p: WalkerParams, geo: Geometry, *, x_start: float, t0: float, slip) -> dict:
+    """Both feet's paths: the left strikes at ``t0`` from ``x_start``, the right half a stride
+    later and (overground) half a stride further."""
+    return {"left": foot_path(t, p, geo, "left", x0=x_start, t0=t0, slip=slip),
+            "right": foot_path(t, p, geo, "right", x0=x_start + 0.5 * (0 if p.treadmill else p.stride_length),
+                               t0=t0 + 0.5 * p.stride_time, slip=slip)}
+
+
 @dataclass(frozen=True)
 class SlipSpec:
     """A slip: in stance ``stride`` of ``side`` the foot slides forward by ``distance`` (m),
@@ -426,9 +432,6 @@ class SlipSpec:
         u = clip01((tau - self.onset) * (1.0 / self.duration))
         on = (np.asarray(k) == self.stride).astype(float)
         return s5(u) * (self.distance * on)
-
-    def total(self, k) -> np.ndarray:
-        return np.where(np.asarray(k) == self.stride, self.distance, 0.0)
 
 
 # ------------------------------------------------------------------------------ the body
@@ -737,9 +740,9 @@ def _pelvis_height_target(kin: Kinematics, p: WalkerParams, geo: Geometry,
                           z_now: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Pelvis heights (n,) that give the legs bearing the body their target knee flexion
     (weighted by their share of the load, so it passes smoothly from one leg to the other in
-    double support), and the highest
-    pelvis (n,) at which every leg still reaches its ankle with :data:`KNEE_FLOOR_DEG` of
-    flexion (hip positions and orientations as in ``kin``; heights move the whole body)."""
+    double support), and the highest pelvis (n,) at which every leg still reaches its ankle
+    with :data:`KNEE_FLOOR_DEG` of flexion in stance and :data:`SWING_KNEE_FLOOR_DEG` in swing
+    (hip positions and orientations as in ``kin``; heights move the whole body)."""
     cap = np.full(z_now.shape, np.inf)
     hz = {}
     for side, sg in (("left", "_l"), ("right", "_r")):
@@ -788,10 +791,11 @@ def generate_walk(p: WalkerParams, *, duration: float, rate: float, t0: float = 
     stride, or with a slip or pull the whole trial in whole strides, as one period in the
     walker's moving frame).
 
-    The pelvis height is set, once the horizontal path has settled and again as it converges,
-    so that the leg bearing the body follows a normal stance knee pattern (:data:`KNEE_TARGET`),
-    smoothed to :data:`PELVIS_Z_HARMONICS` harmonics per stride and lowered wherever a leg
-    would have less than :data:`KNEE_FLOOR_DEG` of knee flexion.
+    The pelvis height is refitted on the iterations :data:`REFITS`, once the horizontal path has
+    settled and again as it converges, so that the legs bearing the body follow a normal stance
+    knee pattern (:data:`KNEE_TARGET`), smoothed by :data:`PELVIS_Z_SMOOTHING` and lowered
+    wherever a leg would have less than :data:`KNEE_FLOOR_DEG` (stance) or
+    :data:`SWING_KNEE_FLOOR_DEG` (swing) of knee flexion; ``settle`` iterations follow.
 
     With a ``pull``, the unperturbed walk is converged first and the pull brought in over four
     iterations (continuation). The walker resists it partly with its ankles: a share
@@ -813,9 +817,7 @@ def generate_walk(p: WalkerParams, *, duration: float, rate: float, t0: float = 
     tg = t0 + np.arange(n_grid) * (period / n_grid)
     t = J.time_jet(tg)
     v = 0.0 if p.treadmill else p.speed
-    feet = {"left": foot_path(t, p, geo, "left", x0=x_start, t0=t0, slip=slip),
-            "right": foot_path(t, p, geo, "right", x0=x_start + 0.5 * (0 if p.treadmill else p.stride_length),
-                               t0=t0 + 0.5 * T, slip=slip)}
+    feet = _feet(t, p, geo, x_start=x_start, t0=t0, slip=slip)
     # initial pelvis path: over the feet (the mean of their nominal COP paths in the walker's
     # moving frame; the pelvis origin lies ~5 cm ahead of the COM), at the walking speed, at
     # 90 % of its standing height and lowest in double support
@@ -850,10 +852,7 @@ def generate_walk(p: WalkerParams, *, duration: float, rate: float, t0: float = 
         ramp = float(np.clip((it - 2) / 4, 0.0, 1.0)) if special else 1.0
         ext = ramp * ext_full
         if slip is not None:        # continuation: the slip grows to its full distance
-            s_it = replace(slip, distance=ramp * slip.distance)
-            feet = {"left": foot_path(t, p, geo, "left", x0=x_start, t0=t0, slip=s_it),
-                    "right": foot_path(t, p, geo, "right", x0=x_start + 0.5 * (0 if p.treadmill else p.stride_length),
-                                       t0=t0 + 0.5 * T, slip=s_it)}
+            feet = _feet(t, p, geo, x_start=x_start, t0=t0, slip=replace(slip, distance=ramp * slip.distance))
         xs = _trig_grid(x - v * (tg - t0), period) + J.Jet(v * (tg - t0), np.full(n_grid, v), np.zeros(n_grid))
         ys = _trig_grid(y, period)
         xy = J.stack([xs, ys], -1)
@@ -910,10 +909,7 @@ def evaluate(p, geo, params, mass, t0, period, x_grid, y_grid, z_grid, times, sl
     xyz = _trig_eval(np.column_stack([x_grid - v * (tg - t0), y_grid, z_grid]), period, times, t0)
     xs = xyz[:, 0] + J.Jet(v * (times - t0), np.full(len(times), v), np.zeros(len(times)))
     ys, zs = xyz[:, 1], xyz[:, 2]
-    T = p.stride_time
-    feet = {"left": foot_path(t, p, geo, "left", x0=x_start, t0=t0, slip=slip),
-            "right": foot_path(t, p, geo, "right", x0=x_start + 0.5 * (0 if p.treadmill else p.stride_length),
-                               t0=t0 + 0.5 * T, slip=slip)}
+    feet = _feet(t, p, geo, x_start=x_start, t0=t0, slip=slip)
     kin = body_kinematics(t, p, geo, J.stack([xs, ys], -1), feet, zs)
     ext = pull.at(times) if pull is not None else np.zeros((len(times), 3))
     point = apply(kin.R["trunk"], kin.origin["trunk"], pull.point).v if pull is not None else None
