@@ -259,7 +259,7 @@ def _film(w_film: Walk, side: str, geo, lab: LabConfig, layout) -> PressureFrame
     return PressureFrames(vals, pitch=layout.pitch, rate=lab.film_rate, side=side, mask=layout.mask)
 
 
-def _balance_truth(w: Walk, we: Walk, strike_t: np.ndarray, mass: float, trial: str, mset: dict,
+def _balance_truth(w: Walk, we: Walk, strike_t: np.ndarray, mass: float, trial: str, at_strike: dict,
                    stride_by_side: dict) -> list[dict]:
     """Exact foot-placement limits and margins of stability, defined as the balance stage
     defines them (METHODS §8, Hof et al. 2005) but from the walker's exact COM, H, foot loads,
@@ -268,7 +268,8 @@ def _balance_truth(w: Walk, we: Walk, strike_t: np.ndarray, mass: float, trial: 
     the trailing foot's own placement, and the frontal limit over the first half of the
     following swing, as % of step width; per foot strike the AP (heel) and ML (MT5) margins,
     with the leg length the stage uses when none is given (the hip centres' 95th-percentile
-    height). ``we`` is the walker evaluated at ``strike_t``; numbering as the stage's."""
+    height). ``we`` is the walker evaluated at ``strike_t``, ``at_strike`` the HEE and MT5
+    markers there (label → (len(strike_t), 3) m); numbering as the stage's."""
     from ..balance import extrapolated_com, placement_limit_frontal, placement_limit_sagittal
     t = w.t
     com, com_acc, H = w.dyn.com.v, w.dyn.com.dd, w.dyn.H
@@ -281,10 +282,6 @@ def _balance_truth(w: Walk, we: Walk, strike_t: np.ndarray, mass: float, trial: 
     def cop(side, when):
         return np.array([np.interp(when, t, w.foot_cop[side][:, k]) for k in range(3)])
 
-    def marker(label, i):
-        seg, local = mset[label]
-        return we.kin.origin[seg].v[i] + we.kin.R[seg].v[i] @ local
-
     rows = []
     for side in ("left", "right"):
         S = side[0].upper()
@@ -296,9 +293,9 @@ def _balance_truth(w: Walk, we: Walk, strike_t: np.ndarray, mass: float, trial: 
             if t[0] + 0.05 <= t0 <= t[-1] - 0.05:
                 i = int(np.flatnonzero(np.isclose(strike_t, t0))[0])
                 xi = extrapolated_com(we.dyn.com.v[i:i + 1], we.dyn.com.d[i:i + 1], leg_length=leg)[0]
-                lat = marker(f"{S}MT5", i)[1]
+                lat = at_strike[f"{S}MT5"][i, 1]
                 rows += [dict(trial=trial, side=side, cycle=c, metric="mos_ap", unit="m",
-                              value=float(marker(f"{S}HEE", i)[0] - xi[0])),
+                              value=float(at_strike[f"{S}HEE"][i, 0] - xi[0])),
                          dict(trial=trial, side=side, cycle=c, metric="mos_ml", unit="m",
                               value=float(lat - xi[1] if side == "left" else xi[1] - lat))]
             c_off = cfo[(cfo > t0) & (cfo <= t[-1])]
@@ -377,20 +374,23 @@ def _walk_exact_1(folder, name, pw, lab, strides, slip, pull, films) -> dict:
         for side in ("left", "right"):
             out["film_arrays"][f"film_fz_{side}"] = np.nan_to_num(wf.foot_force[side][:, 2])
             out["film_arrays"][f"film_cop_{side}"] = wf.foot_cop[side]
-    # heel markers at every foot strike, in one evaluation of the walker at those times
+    # heel and MT5 markers at every foot strike, in one evaluation of the walker at those times
     strike_t = np.concatenate([w.events[sd]["foot_strike"] for sd in ("left", "right")])
     we = evaluate(*grid, strike_t, slip, pull, 0.0)
     mset = marker_set(geo, pw.height)
-    heels = {}
-    for sd in ("left", "right"):
-        seg, local = mset[f"{sd[0].upper()}HEE"]
-        pos = we.kin.origin[seg].v + np.einsum("nij,j->ni", we.kin.R[seg].v, local)
-        heels.update({(sd, float(t)): pos[i] for i, t in enumerate(strike_t)})
-    spatio = _spatiotemporal(w, pw, name, lambda side, t: heels[(side, float(t))])
-    strides = {sd: float(np.mean([r["value"] for r in spatio if r["metric"] == "stride_length" and r["side"] == sd]))
-               for sd in ("left", "right") if any(r["metric"] == "stride_length" and r["side"] == sd for r in spatio)}
+    at_strike = {}
+    for label in ("LHEE", "RHEE", "LMT5", "RMT5"):
+        seg, local = mset[label]
+        at_strike[label] = we.kin.origin[seg].v + np.einsum("nij,j->ni", we.kin.R[seg].v, local)
+    index = {float(t): i for i, t in enumerate(strike_t)}
+    spatio = _spatiotemporal(w, pw, name, lambda side, t: at_strike[f"{side[0].upper()}HEE"][index[float(t)]])
+    strides = {}
+    for r in spatio:
+        if r["metric"] == "stride_length":
+            strides.setdefault(r["side"], []).append(r["value"])
+    strides = {sd: float(np.mean(v)) for sd, v in strides.items()}
     out["metrics"] = (spatio + _rcof_truth(w, mass, name)
-                      + _balance_truth(w, we, strike_t, mass, name, mset, strides))
+                      + _balance_truth(w, we, strike_t, mass, name, at_strike, strides))
     return out
 
 
