@@ -242,7 +242,7 @@ def _mos_errors(z, b, rows, g, jl):
     tt = z["time"]
     leg = float(b.notes["leg_length"].split(":")[1].split("m")[0])
     w0 = np.sqrt(9.81 / (1.2 * leg))
-    labels = [str(x) for x in z["marker_labels"]]
+    clean = {str(label): z["markers_clean"][:, i] for i, label in enumerate(z["marker_labels"])}
     from gaitlab.balance import angular_momentum as am_of
     body = am_of(jl.states)
     com_err = np.abs(np.interp(tt, jl.time, body.com[:, 0]) - z["com"][:, 0])[10:-10]
@@ -255,11 +255,10 @@ def _mos_errors(z, b, rows, g, jl):
             continue
         t0 = g.events.of("foot_strike", side)[c - 1]
         if metric == "mos_ap":
-            heel = z["markers_clean"][:, labels.index(f"{side[0].upper()}HEE"), 0]
+            heel = clean[foot_marker(clean, side[0].upper(), "heel")][:, 0]
             mos_err.append(v - np.interp(t0, tt, heel - xi[:, 0]))
         else:
-            lat = z["markers_clean"][:, labels.index(foot_marker(dict.fromkeys(labels, np.zeros((1, 3))),
-                                                                 side[0].upper(), "lateral")), 1]
+            lat = clean[foot_marker(clean, side[0].upper(), "lateral")][:, 1]
             d = lat - xi[:, 1] if side == "left" else xi[:, 1] - lat
             ml_err.append(v - np.interp(t0, tt, d))
     print(f"MoS AP errors (mm): {np.round(1e3 * np.array(mos_err), 1)}, ML: {np.round(1e3 * np.array(ml_err), 1)}; "

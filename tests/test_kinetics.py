@@ -87,16 +87,20 @@ def _stages(path, *, cutoff_hz, mass=None, sex="female"):
     return joint_loads(t, fm, jc, w, g, cutoff_hz=cutoff_hz), w
 
 
-def _peaks(jl, z, meta):
-    """(joint, side, cycle) → (estimated, true) peak sagittal moment over stance, N·m/kg."""
+def _stance_moments(jl, z, meta, cutoff):
+    """(joint, side, cycle) → (estimated, true, true low-passed at ``cutoff`` Hz) sagittal
+    moment over each measured stance, N·m/kg (the truth filtered over the whole trial, as the
+    pipeline filters its markers and plates)."""
+    from gaitlab.signal import lowpass
     out = {}
     tt = z["time"]
     for side, c, t0, off, _ in jl.cycles_measured:
         sel = (tt >= t0) & (tt <= off)
         for joint, prox, dist in LEG:
-            true = _truth_clinical(z, meta, joint, prox, dist, side)[sel, 0]
+            true = _truth_clinical(z, meta, joint, prox, dist, side)[:, 0]
+            band = lowpass(true, rate=1 / np.diff(tt).mean(), cutoff=cutoff)
             est = np.interp(tt[sel], jl.time, jl.moments[(joint, side)][:, 0])
-            out[(joint, side, c)] = (est, true)
+            out[(joint, side, c)] = (est, true[sel], band[sel])
     return out
 
 
@@ -109,22 +113,14 @@ def test_peak_moments_with_default_noise(session, truth):
     stance (its pelvis turns upward sharply as the swing foot lands, a synthetic artefact), which
     any filter cuts — raw errors hip 12–15 %, knee ≤ 5.2 %, ankle ≤ 5 % at 15 Hz (note; the issue
     stays open). At the 6 Hz default the stance curves follow the band-limited truth (r > 0.99)."""
-    from gaitlab.signal import lowpass
     z, meta = truth
     mass = meta["subject"]["mass_kg"]
     cut = 15.0
     jl, _ = _stages(session / "walk01.c3d", cutoff_hz=cut, mass=mass, sex=meta["subject"]["sex"])
     assert len(jl.cycles_measured) == 3            # the three plate contacts
-    tt = z["time"]
-    errs, raw = {}, {}
-    for side, c, t0, off, _ in jl.cycles_measured:
-        sel = (tt >= t0) & (tt <= off)
-        for joint, prox, dist in LEG:
-            true = _truth_clinical(z, meta, joint, prox, dist, side)[:, 0]
-            band = lowpass(true, rate=1 / np.diff(tt).mean(), cutoff=cut)
-            est = np.interp(tt[sel], jl.time, jl.moments[(joint, side)][:, 0])
-            errs[(joint, side, c)] = est.max() / band[sel].max() - 1
-            raw[(joint, side, c)] = est.max() / true[sel].max() - 1
+    moments = _stance_moments(jl, z, meta, cut)
+    errs = {k: est.max() / band.max() - 1 for k, (est, true, band) in moments.items()}
+    raw = {k: est.max() / true.max() - 1 for k, (est, true, band) in moments.items()}
     print("peak errors at 15 Hz against the band-limited truth (%):",
           {f"{j} {s[0]}{c}": round(100 * e, 1) for (j, s, c), e in errs.items()},
           "against the raw truth (%):", {f"{j} {s[0]}{c}": round(100 * e, 1) for (j, s, c), e in raw.items()})
@@ -134,15 +130,9 @@ def test_peak_moments_with_default_noise(session, truth):
     # ≥ 0.998; the raw truth's late-stance transient, which 6 Hz cannot carry, lowers r against
     # it to 0.94)
     jl6, w6 = _stages(session / "walk01.c3d", cutoff_hz=None, mass=mass, sex=meta["subject"]["sex"])
-    rs, rs_raw = {}, {}
-    for side, c, t0, off, _ in jl6.cycles_measured:
-        sel = (tt >= t0) & (tt <= off)
-        for joint, prox, dist in LEG:
-            true = _truth_clinical(z, meta, joint, prox, dist, side)[:, 0]
-            band = lowpass(true, rate=1 / np.diff(tt).mean(), cutoff=w6.cutoff_hz)
-            est = np.interp(tt[sel], jl6.time, jl6.moments[(joint, side)][:, 0])
-            rs[(joint, side, c)] = np.corrcoef(est, band[sel])[0, 1]
-            rs_raw[(joint, side, c)] = np.corrcoef(est, true[sel])[0, 1]
+    moments6 = _stance_moments(jl6, z, meta, w6.cutoff_hz)
+    rs = {k: np.corrcoef(est, band)[0, 1] for k, (est, true, band) in moments6.items()}
+    rs_raw = {k: np.corrcoef(est, true)[0, 1] for k, (est, true, band) in moments6.items()}
     print(f"r at {w6.cutoff_hz} Hz, band-limited:", {f"{j} {s[0]}{c}": round(r, 3) for (j, s, c), r in rs.items()},
           "raw:", {f"{j} {s[0]}{c}": round(r, 3) for (j, s, c), r in rs_raw.items()})
     assert min(rs.values()) > 0.99, rs
