@@ -41,11 +41,29 @@ def test_report_sections_escaping_and_no_external_url(results):
     assert "<script" not in html.lower()
     assert not re.search(r"(?:src|href)\s*=\s*['\"]?(?:https?:)?//", html, re.I)
     assert "http://" not in html and "https://" not in html
-    alts = re.findall(r"<img alt='([^']*)' src='data:image/png;base64,", html)
+    figures = re.findall(r"<img alt='([^']*)' src='data:image/svg\+xml;base64,([^']*)'", html)
+    alts = [a for a, _ in figures]
     expected = ("Joint and segment angles", "Internal joint moments", "Whole-body angular momentum",
                 "Foot-placement limits", "Peak pressure per foot", "Contact model against the plate")
     assert len(alts) == len(expected) and all(a.startswith(e) for a, e in zip(alts, expected)), alts
     assert "the six regions" in alts[2]                         # WBAM with its regions shaded
+    # vectors with their text as text (svg.fonttype none), no script, no reference outside
+    import base64
+    svg = base64.b64decode(figures[0][1]).decode("utf-8")
+    assert svg.lstrip().startswith("<?xml") and "<svg" in svg and ">hip sagittal</text>" in svg
+    assert "<script" not in svg and not re.search(r"(?:xlink:)?href=['\"](?!#|data:)", svg)
+
+
+def test_report_rebuilt_from_the_same_results_is_byte_identical(results):
+    """No date or random id inside: a lab can diff two reports, or check one against its hash."""
+    import hashlib
+    _, session_out = results
+    digest = lambda: [hashlib.sha256((session_out / f).read_bytes()).hexdigest()  # noqa: E731
+                      for f in ("report.html", "report.pdf")]
+    assert main(["report", str(session_out)]) == 0
+    first = digest()
+    assert main(["report", str(session_out)]) == 0
+    assert digest() == first
 
 
 def test_pdf_pages_and_text(results):
@@ -61,3 +79,48 @@ def test_pdf_pages_and_text(results):
 
 def test_report_of_a_folder_without_results(tmp_path):
     assert main(["report", str(tmp_path)]) == 2
+
+
+def test_pdf_fonts_standard_for_latin_pages_embedded_otherwise(tmp_path):
+    """A page whose text is all cp1252 names Helvetica/Courier (nothing embedded); a page with
+    text beyond it (here a Cyrillic trial name, drawn in a figure) embeds DejaVu, so that the
+    name is shown and extractable rather than turned into question marks."""
+    from pypdf import PdfReader
+
+    from gaitlab.report import Report
+    rep = Report("Gait report — subject Søren, 70 kg ± 0.5, 2 m²")
+    rep.add_text("Latin", "Ankle moment (N·m/kg), 5 °")
+    rep.add_table("Latin", ["trial", "value"], [["walk01", 1.5]])
+
+    def paint(fig):
+        ax = fig.subplots()
+        ax.plot([0, 1], [0, 1])
+        ax.set_title("проба 1")          # a trial name from the session's files
+    rep.add_figure("Other", paint, "a figure whose title comes from a file", height=3.0)
+    # the figure shares the first page unless it starts one: it does not fit after a full page
+    for i in range(60):
+        rep.add_text("Latin", f"line {i}")
+    path = rep.save_pdf(tmp_path / "r.pdf")
+    reader = PdfReader(path)
+
+    def fonts(page):
+        """The fonts the page's content selects (the resource dictionary is the file's, shared
+        by every page): base name → embedded?"""
+        used = set(re.findall(rb"(/F[\w-]+)\s+[\d.]+\s+Tf", page.get_contents().get_data()))
+        out = {}
+        for key, ref in page["/Resources"]["/Font"].items():
+            if key.encode() in used:
+                f = ref.get_object()
+                name = str(f["/BaseFont"]).lstrip("/").split("+")[-1]
+                out[name] = "/DescendantFonts" in f or "/FontDescriptor" in f
+        return out
+    pages = [(fonts(p), p.extract_text()) for p in reader.pages]
+    latin = [f for f, t in pages if "проба" not in t]
+    other = [f for f, t in pages if "проба" in t]
+    assert len(other) == 1 and latin
+    for f in latin:
+        assert f and set(f) <= {"Helvetica", "Helvetica-Bold", "Courier", "Courier-Bold"}, f
+        assert not any(f.values()), f                           # named, not embedded
+    assert any(name.startswith("DejaVuSans") and emb for name, emb in other[0].items()), other[0]
+    text = "\n".join(t for _, t in pages)
+    assert "Søren" in text and "±" in text and "N·m/kg" in text and "m²" in text

@@ -4,6 +4,7 @@ draws it."""
 from __future__ import annotations
 
 import csv
+import functools
 import json
 import multiprocessing
 import os
@@ -117,13 +118,29 @@ def _curves(cycles, kinds: set) -> dict:
 
 def _style(ax, size: float = 7) -> None:
     """A gait-cycle axis: 0–100 % ticked every 25 %, at most four intervals on y, small labels.
-    Ticks are most of a figure's drawing time (each is two marker lines and two texts), and an
-    unbounded x axis would make eight of them, two outside the view."""
-    from matplotlib.ticker import FixedLocator, MaxNLocator
+    Ticks are most of a figure's drawing time (each is two marker lines and two texts, built
+    for every location the locator gives, drawn or not), so the x axis has its five fixed ones
+    and the y axis only those inside the view (`_in_view`)."""
+    from matplotlib.ticker import FixedLocator
     ax.tick_params(labelsize=size)
     ax.set_xlim(0, 100)
     ax.xaxis.set_major_locator(FixedLocator([0, 25, 50, 75, 100]))
-    ax.yaxis.set_major_locator(MaxNLocator(4))
+    ax.yaxis.set_major_locator(_in_view()(4))
+
+
+@functools.cache
+def _in_view():
+    """matplotlib's MaxNLocator without the locations beyond the view, which it gives so that
+    the ticks can follow a pan: a still figure builds them (a third of the y ticks here) only to
+    leave them undrawn."""
+    from matplotlib.ticker import MaxNLocator
+
+    class InView(MaxNLocator):
+        def __call__(self):
+            lo, hi = sorted(self.axis.get_view_interval())
+            eps = 1e-10 * (hi - lo)
+            return [v for v in super().__call__() if lo - eps <= v <= hi + eps]
+    return InView
 
 
 def _mean_sd_curves(ax, curves, var: str) -> None:

@@ -83,7 +83,7 @@ class Report:
         self._section(section).items.append(_Item("table", (list(columns), [list(r) for r in rows]), caption))
 
     def add_figure(self, section: str, figure, caption: str = "", *, height: float | None = None) -> None:
-        """A figure: a matplotlib ``Figure`` (embedded as PNG in the HTML; a page of its own in
+        """A figure: a matplotlib ``Figure`` (embedded as SVG in the HTML; a page of its own in
         the PDF, as vectors), or a callable ``paint(fig)`` that draws onto a Figure or SubFigure
         it is given, ``height`` inches tall at A4 width — then the PDF places it on the page
         among the text, and the HTML draws it once at that size."""
@@ -122,20 +122,9 @@ class Report:
                     if it.caption:
                         parts.append(f"<p class='note'>{e(it.caption)}</p>")
                 else:
-                    buf = io.BytesIO()
                     figure, height = it.payload
-                    if callable(figure):
-                        import matplotlib
-                        matplotlib.use("Agg")
-                        from matplotlib.figure import Figure
-                        with matplotlib.rc_context(_RC):
-                            fig = Figure(figsize=(PAGE_W, height))
-                            figure(fig)
-                            fig.savefig(buf, format="png", dpi=90)
-                    else:
-                        figure.savefig(buf, format="png", dpi=90)
-                    data = base64.b64encode(buf.getvalue()).decode("ascii")
-                    parts.append(f"<figure><img alt='{e(it.caption)}' src='data:image/png;base64,{data}'>"
+                    data = base64.b64encode(_svg(figure, height)).decode("ascii")
+                    parts.append(f"<figure><img alt='{e(it.caption)}' src='data:image/svg+xml;base64,{data}'>"
                                  f"<figcaption>{e(it.caption)}</figcaption></figure>")
         parts.append("</body></html>")
         return "\n".join(parts)
@@ -151,25 +140,23 @@ class Report:
 
     def save_pdf(self, path: str | os.PathLike) -> Path:
         """A4 pages: the title, then per section its text and tables (as text, selectable) and
-        its figures (vector), written with matplotlib's PDF backend (TrueType fonts embedded)."""
+        its figures (vector), written with matplotlib's PDF backend (fonts: see `_save_page`)."""
         import matplotlib
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
         from matplotlib.backends.backend_pdf import PdfPages
+        from matplotlib.figure import Figure
         path = Path(path)
         tmp = path.with_name(path.name + ".tmp")
         W, H = PAGE_W, PAGE_H
-        with matplotlib.rc_context(_RC_PDF), PdfPages(tmp) as pdf:
+        with matplotlib.rc_context(_RC_PDF), PdfPages(tmp, metadata={"CreationDate": None}) as pdf:
             page = {"fig": None, "y": 0.0}
 
             def new_page():
                 if page["fig"] is not None:
                     _save_page(pdf, page["fig"])
-                    plt.close(page["fig"])
-                page["fig"] = plt.figure(figsize=(W, H))
+                page["fig"] = Figure(figsize=(W, H))
                 page["y"] = 0.95
 
-            def line(text, *, size=8.5, weight="normal", family="sans-serif", color="#222"):
+            def line(text, *, size=8.5, weight=None, family="sans-serif", color="#222"):
                 if page["fig"] is None or page["y"] < 0.05:
                     new_page()
                 page["fig"].text(0.06, page["y"], _ascii(text), fontsize=size, weight=weight, family=family,
@@ -243,14 +230,12 @@ class Report:
                             continue
                         if page["fig"] is not None:
                             _save_page(pdf, page["fig"])
-                            plt.close(page["fig"])
                             page["fig"] = None
                         figure.suptitle("\n".join(_wrap(f"{s.title}: {it.caption}", 100)), fontsize=8.5,
                                         x=0.02, ha="left", y=0.995, va="top")
                         _save_page(pdf, figure)
             if page["fig"] is not None:
                 _save_page(pdf, page["fig"])
-                plt.close(page["fig"])
         os.replace(tmp, path)
         return path
 
@@ -260,12 +245,37 @@ PAGE_W, PAGE_H = 8.27, 11.69          # A4, inches
 #: matplotlib settings of both renderings: titles at a fixed height above their axes (the
 #: automatic placement measures every axis' tick labels again: a tenth of the drawing time)
 _RC = {"axes.titley": 1.0}
-#: and of the PDF: TrueType fonts, ASCII minus signs. Glyphs beyond Latin-1 make the PDF
-#: backend embed a second subset of their font (each subset costs about 0.1 s to write), so
-#: the few such characters the report uses are written in ASCII on its pages (see `_ascii`)
+#: and of the PDF: ASCII minus signs, TrueType fonts where they are embedded (see `_save_page`)
 _RC_PDF = {**_RC, "pdf.fonttype": 42, "axes.unicode_minus": False}
+#: a page whose text is all in the PDF's standard Latin encoding (WinAnsi, cp1252) is written in
+#: the standard fonts every PDF reader has: Helvetica and Courier are named, not embedded.
+#: Embedding subsets of DejaVu (four fonts: regular, bold, mono, mono bold) took about a third
+#: of the PDF's time, and, from matplotlib 3.11, turning off ligatures on every text another
+#: tenth. The standard fonts' metrics come with matplotlib (AFM files), so the layout is exact.
+_RC_CORE = {"pdf.use14corefonts": True, "font.sans-serif": ["Helvetica"], "font.monospace": ["Courier"]}
+#: the few characters beyond cp1252 that the report's own text uses, written in ASCII on its pages
 _ASCII = str.maketrans({"\u2014": "-", "\u2013": "-", "\u2212": "-", "\u2026": "...", "\u2192": "->",
                         "\u2264": "<=", "\u2265": ">=", "\u221a": "sqrt"})
+
+
+def _svg(figure, height: float | None) -> bytes:
+    """A figure as SVG for the HTML: vectors, so that it is sharp on a phone's screen and in
+    print, with its text as text (``svg.fonttype: none``: the browser's sans-serif, selectable;
+    matplotlib anchors each text by its alignment, so another font's widths do not shift it).
+    Drawing it costs less than rasterising it to PNG (no glyph rendering, no compression): about
+    a seventh of the HTML's time. Fixed ids and no date keep the bytes the same run to run. The
+    HTML embeds it as an image, so that nothing in it (its style sheet, its ids) reaches the page."""
+    import matplotlib
+    buf = io.BytesIO()
+    with matplotlib.rc_context({**_RC, "svg.fonttype": "none", "svg.hashsalt": "gaitlab"}):
+        if callable(figure):
+            from matplotlib.figure import Figure
+            fig = Figure(figsize=(PAGE_W, height))
+            figure(fig)
+        else:
+            fig = figure
+        fig.savefig(buf, format="svg", metadata={"Date": None})
+    return buf.getvalue()
 
 
 def _ascii(text: str) -> str:
@@ -273,14 +283,49 @@ def _ascii(text: str) -> str:
 
 
 def _save_page(pdf, fig) -> None:
-    """One page into the PDF. Where matplotlib shapes text (3.11+, HarfBuzz), ligatures are
-    turned off first: a ligature glyph has no code point of its own, so the first "fi" made the
-    backend embed a second subset of the font."""
+    """One page into the PDF: in the standard fonts when every text on it is in cp1252 (see
+    `_RC_CORE`); otherwise (a subject name in Greek or Cyrillic, say) in embedded DejaVu, with
+    ligatures turned off where matplotlib shapes text (3.11+, HarfBuzz): a ligature glyph has no
+    code point of its own, so the first "fi" made the backend embed a second subset of the font.
+    The fonts are chosen when the page is drawn, so the choice is the page's own. Tick labels
+    are not looked at (matplotlib writes them only while drawing); the report's are numbers."""
+    import logging
+
+    import matplotlib
     from matplotlib.text import Text
+    texts = fig.findobj(Text)
+    if all(_latin(t.get_text()) for t in texts):
+        # the standard fonts' AFM weights are "Medium": matplotlib warns that "normal" is not
+        # found, for every text; that is the font it should use, so the warning is dropped here
+        log = logging.getLogger("matplotlib.font_manager")
+        quiet = _WeightWarning()
+        log.addFilter(quiet)
+        try:
+            with matplotlib.rc_context(_RC_CORE):
+                pdf.savefig(fig)
+        finally:
+            log.removeFilter(quiet)
+        return
     if hasattr(Text, "set_fontfeatures"):
-        for t in fig.findobj(Text):
+        for t in texts:
             t.set_fontfeatures(["-liga"])
     pdf.savefig(fig)
+
+
+def _latin(text: str) -> bool:
+    try:
+        text.encode("cp1252")
+    except UnicodeEncodeError:
+        return False
+    return True
+
+
+class _WeightWarning:
+    """A logging filter that drops matplotlib's "Failed to find font weight" for the standard fonts."""
+
+    @staticmethod
+    def filter(record) -> bool:
+        return not str(record.msg).startswith("findfont: Failed to find font weight")
 
 
 def _wrap(text: str, width: int) -> list[str]:
