@@ -241,8 +241,11 @@ def _wbam_paint(fig, curves, bounds):
         ax.set_title(f"H {plane}", fontsize=8, pad=9)
         ax.set_xlabel("% gait cycle (from that side's strike)", fontsize=7)
         _style(ax)
-    axes[0, 0].legend(fontsize=6.5, loc="lower left")
-    fig.subplots_adjust(left=0.07, right=0.98, bottom=0.17, top=0.82, wspace=0.28)
+    # below the panels, as in the joint grids: inside one, it covered that panel's troughs
+    handles, labels = axes[0, 0].get_legend_handles_labels()
+    if handles:
+        fig.legend(handles, labels, loc="lower center", fontsize=6.5, ncol=len(handles), frameon=False)
+    fig.subplots_adjust(left=0.07, right=0.98, bottom=0.25, top=0.82, wspace=0.28)
 
 
 def _placement_figure(steps: list, paths: dict):
