@@ -187,6 +187,13 @@ def _walk_truth_arrays(w: Walk) -> dict:
     for key, (F, M) in leg_joint_loads(w).items():      # on the distal subtree, about the joint
         out[f"joint_force_{key}"] = F
         out[f"joint_moment_{key}"] = M
+    out.update(_foot_arrays(w))
+    return out
+
+
+def _foot_arrays(w: Walk) -> dict:
+    """Each foot's ground reaction: force (N), COP (m) and free moment (N·m), time first."""
+    out = {}
     for side in ("left", "right"):
         out[f"foot_force_{side}"] = w.foot_force[side]
         out[f"foot_cop_{side}"] = w.foot_cop[side]
@@ -357,8 +364,8 @@ def _walk_exact_1(folder, name, pw, lab, strides, slip, pull, films) -> dict:
     wa = evaluate(*grid, np.arange(int(round(dur * lab.point_rate)) * ratio) / lab.analog_rate, slip, pull, 0.0)
     out = {"walk": w, "analog_time": wa.t, "foot_force": wa.foot_force, "foot_cop": wa.foot_cop,
            "foot_free_moment": wa.foot_free_moment,
-           "analog_truth": {k: v for k, v in _walk_truth_arrays(wa).items()
-                            if k.startswith("foot_") or k in ("grf", "ext_force")},
+           # only the loads at the analog rate (the rest of the truth is at the marker rate)
+           "analog_truth": {"grf": wa.dyn.F, "ext_force": wa.ext_force, **_foot_arrays(wa)},
            "films": None, "film_arrays": {}}
     if films:
         n_f = int(np.floor((dur - lab.film_lag) * lab.film_rate))
