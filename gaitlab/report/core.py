@@ -298,13 +298,12 @@ def _save_page(pdf, fig) -> None:
         # the standard fonts' AFM weights are "Medium": matplotlib warns that "normal" is not
         # found, for every text; that is the font it should use, so the warning is dropped here
         log = logging.getLogger("matplotlib.font_manager")
-        quiet = _WeightWarning()
-        log.addFilter(quiet)
+        log.addFilter(_not_weight_warning)
         try:
             with matplotlib.rc_context(_RC_CORE):
                 pdf.savefig(fig)
         finally:
-            log.removeFilter(quiet)
+            log.removeFilter(_not_weight_warning)
         return
     if hasattr(Text, "set_fontfeatures"):
         for t in texts:
@@ -320,12 +319,9 @@ def _latin(text: str) -> bool:
     return True
 
 
-class _WeightWarning:
-    """A logging filter that drops matplotlib's "Failed to find font weight" for the standard fonts."""
-
-    @staticmethod
-    def filter(record) -> bool:
-        return not str(record.msg).startswith("findfont: Failed to find font weight")
+def _not_weight_warning(record) -> bool:
+    """A logging filter: drops matplotlib's "Failed to find font weight" (for the standard fonts)."""
+    return not str(record.msg).startswith("findfont: Failed to find font weight")
 
 
 def _wrap(text: str, width: int) -> list[str]:
