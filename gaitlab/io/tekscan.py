@@ -182,17 +182,22 @@ def write_asf(frames: PressureFrames, path: str | os.PathLike, *, unit: str = "K
              "COMMENTS:", comment, f"START_FRAME {first}", f"END_FRAME {first + n - 1}",
              f"UNITS {unit}", "ASCII_DATA @@", ""]
     flat = v.reshape(n, rows * cols)
-    txt = np.full(flat.shape, "0", dtype="<U16")
+    # the values' text built as one fixed-width byte array, cell by cell (most sensels are
+    # unloaded: "0"), then the padding dropped: each row ends in a newline, each frame in a
+    # blank line, and each frame starts with its "Frame N" line (the first column)
     nz = flat != 0
-    txt[nz] = np.char.mod("%.4f", flat[nz])                 # most sensels are unloaded
-    txt[:, ~frames.mask.reshape(-1)] = "B"
-    seps = np.where((np.arange(rows * cols) + 1) % cols == 0, "\n", ",")
-    body = np.char.add(txt, seps[None, :])
-    out = ["\n".join(lines)]
-    for i in range(n):
-        out.append(f"Frame {first + i}\n" + "".join(body[i].tolist()))
-    out.append("@@\n")
-    _atomic_write(path, "\n".join(out))
+    loaded = _fixed4(flat[nz])
+    cells = np.full(flat.shape, b"0", dtype=loaded.dtype if loaded.size else "S1")
+    cells[nz] = loaded
+    cells[:, ~frames.mask.reshape(-1)] = b"B"
+    seps = np.where((np.arange(rows * cols) + 1) % cols == 0, b"\n", b",").astype("S2")
+    seps[-1] = b"\n\n"
+    cells = np.strings.add(cells, seps[None, :])
+    heads = np.array([b"Frame %d\n" % k for k in range(first, first + n)], dtype="S")
+    width = max(cells.dtype.itemsize, heads.dtype.itemsize)
+    data = np.concatenate([heads[:, None].astype(f"S{width}"), cells.astype(f"S{width}")], axis=1)
+    data = data.tobytes().translate(None, b"\0")
+    _atomic_write(path, ("\n".join(lines) + "\n").encode() + data + b"@@\n")
     return path
 
 
@@ -226,10 +231,30 @@ def write_npz(frames: PressureFrames, path: str | os.PathLike) -> Path:
     return path
 
 
-def _atomic_write(path: Path, text: str) -> None:
+def _fixed4(x: np.ndarray) -> np.ndarray:
+    """``"%.4f" % x`` of each float32 of ``x`` (1-D), as bytes, without a Python call per
+    value. Exact: a float32 times 10⁴ is exact in float64, so rounding that to an integer
+    (half to even, as printf does) rounds the value itself."""
+    q = np.rint(np.abs(x.astype(np.float64)) * 1e4).astype(np.int64)
+    whole, frac = np.divmod(q, 10000)
+    top = int(whole.max(initial=0))
+    if top < 1_000_000:                       # a table of the integer parts (kPa: a few hundred)
+        ints = np.array([b"%d" % i for i in range(top + 1)], dtype="S")[whole]
+    else:
+        uniq, inv = np.unique(whole, return_inverse=True)
+        ints = np.array([b"%d" % i for i in uniq.tolist()], dtype="S")[inv]
+    out = np.strings.add(ints, np.array([b".%04d" % i for i in range(10000)], dtype="S5")[frac])
+    neg = np.signbit(x)
+    return np.where(neg, np.strings.add(b"-", out), out) if neg.any() else out
+
+
+def _atomic_write(path: Path, content: str | bytes) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
-    tmp.write_text(text)
+    if isinstance(content, bytes):
+        tmp.write_bytes(content)
+    else:
+        tmp.write_text(content)
     os.replace(tmp, path)
 
 
