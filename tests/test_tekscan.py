@@ -35,6 +35,30 @@ def test_asf_round_trip(tmp_path):
     assert np.array_equal(g.mask, f.mask) and g.rate == f.rate and np.allclose(g.pitch, f.pitch)
 
 
+def test_asf_values_written_as_printf_would(tmp_path):
+    """The writer's text of each value is exactly ``"%.4f" % value`` (Python's correctly
+    rounded formatting, an independent truth), including ties at the fifth decimal, negative
+    values and large integer parts; cells outside the mask are ``B``, unloaded ones ``0``."""
+    rng = np.random.default_rng(3)
+    ties = (rng.integers(0, 2 * 10 ** 6, 200) * 2 + 1) / 2e4            # x.xxxx5 in kPa
+    vals = np.concatenate([ties, rng.uniform(0, 900, 200), [-3.25, -0.00004, 1.5e6, 0.00005]])
+    v = np.zeros((4, 6, 4 * 5), np.float32)
+    v[:, 1:5, :].flat[:vals.size] = vals
+    mask = np.ones((6, 20), bool)
+    mask[0, :3] = False
+    f = PressureFrames(v * np.float32(1e3), pitch=(0.00508, 0.00508), rate=100.0, mask=mask)
+    text = write_asf(f, tmp_path / "x.asf").read_text().split("ASCII_DATA @@\n\n", 1)[1]
+    frames = text.split("\n\n")
+    assert frames[-1] == "@@\n" and len(frames) == 5
+    kpa = f.values / np.float32(1e3)                   # what the writer formats: float32 kPa
+    for k, block in enumerate(frames[:-1]):
+        head, *rows = block.split("\n")
+        assert head == f"Frame {k + 1}" and len(rows) == 6
+        want = [["B" if not mask[i, j] else ("0" if kpa[k, i, j] == 0 else "%.4f" % kpa[k, i, j])
+                 for j in range(20)] for i in range(6)]
+        assert [r.split(",") for r in rows] == want
+
+
 def test_npz_round_trip(tmp_path):
     f = _film(np.random.default_rng(1))
     g = read_pressure(write_npz(f, tmp_path / "x.npz"))
