@@ -105,6 +105,37 @@ def test_momentum_balance_from_plates(treadmill):
     assert (err < 1e-5 * np.ptp(z["dH"], axis=0)).all(), err
 
 
+def test_overground_plates_carry_the_feet_on_them(overground):
+    """Every walking trial's plates (ezc3d) at the marker frames carry exactly the feet whose
+    exact COP (the marker-rate truth, evaluated apart from the analog rate) lies on them, and
+    nothing else: no footfall on a plate is missed, none off a plate is added. ezc3d keeps the
+    amplifier offsets: its mean over the ZERO frames (1–5, no foot on a plate) is taken off.
+    Within float32 file precision through the calibration matrix: 1e-5 of body weight."""
+    meta = _meta(overground)
+    bw = meta["subject"]["mass_kg"] * G
+    for trial in ("walk01", "walk02", "walk03", "perturbation", "slip"):
+        z = _truth(overground, trial)
+        plates = _ezc3d_plates(overground / f"{trial}.c3d")
+        n = len(z["time"])
+        loaded = 0
+        for (f, _, _), pl in zip(plates, meta["plates"]):
+            lo, hi = np.min(pl["corners"], axis=0), np.max(pl["corners"], axis=0)
+            want = np.zeros((n, 3))
+            for side in ("left", "right"):
+                c = z[f"foot_cop_{side}"]
+                on = (c[:, 0] >= lo[0]) & (c[:, 0] <= hi[0]) & (c[:, 1] >= lo[1]) & (c[:, 1] <= hi[1])
+                want += np.where(on[:, None], z[f"foot_force_{side}"], 0.0)
+            f = f - f[:50].mean(axis=0)                    # frames 1–5: 50 analog samples
+            got = f[::10]
+            assert np.abs(got - want).max() < 1e-5 * bw, (trial, np.abs(got - want).max())
+            on = f[:, 2] > 1e-5 * bw
+            edges = np.flatnonzero(np.diff(np.concatenate([[0], on.astype(np.int8), [0]])))
+            ends = np.concatenate([f[edges[::2], 2], f[edges[1::2] - 1, 2]])
+            assert len(edges) >= 2 and ends.max() < 5.0, (trial, ends)
+            loaded += int((want[:, 2] > 0).sum())
+        assert loaded > 50, trial
+
+
 def test_momentum_balance_is_exact_in_the_truth(overground):
     """The generator's own identity, at the analog rate of every walking trial: exact."""
     for trial in ("walk01", "perturbation", "slip"):

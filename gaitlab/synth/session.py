@@ -341,18 +341,40 @@ def _balance_truth(w: Walk, we: Walk, strike_t: np.ndarray, mass: float, trial: 
     return rows
 
 
-def _walk_exact(folder: Path, name: str, pw: WalkerParams, lab: LabConfig, strides: int, slip, pull,
-                films: bool) -> dict:
+def _walk_exact(folder: Path, name: str, pw: WalkerParams, lab: LabConfig, layout: list[dict], strides: int,
+                slip, pull, films: bool) -> dict:
     """Everything of a walking trial that needs no random numbers: the walk at the capture
-    rate, its loads at the analog rate, its films (written to ``folder``), its heel positions at
-    each foot strike and its truth metrics (run in a worker process; the noise is added
-    afterwards, in order)."""
+    rate, the loads of the feet on the plates (``layout``) at the analog rate, its films
+    (written to ``folder``), its heel positions at each foot strike and its truth metrics (run
+    in a worker process; the noise is added afterwards, in order)."""
     from threadpoolctl import threadpool_limits
     with threadpool_limits(limits=1):
-        return _walk_exact_1(folder, name, pw, lab, strides, slip, pull, films)
+        return _walk_exact_1(folder, name, pw, lab, layout, strides, slip, pull, films)
 
 
-def _walk_exact_1(folder, name, pw, lab, strides, slip, pull, films) -> dict:
+def _plate_stances(w: Walk, layout: list[dict], ratio: int, n_analog: int, *, margin: float = 0.1) -> np.ndarray:
+    """Which analog samples (n_analog,) bool lie in a stance of a foot that may touch a plate:
+    each run of loaded marker frames whose COP comes within ``margin`` (m) of a plate, from the
+    unloaded frame before it to the one after (which bracket its strike and off). A COP on a
+    plate between two marker frames but ``margin`` away at both would move faster than
+    ``margin`` per frame interval (10 m/s at 100 Hz): the feet never do."""
+    keep = np.zeros(n_analog, bool)
+    n = len(w.t)
+    for side in ("left", "right"):
+        cop = w.foot_cop[side]
+        loaded = ~np.isnan(cop[:, 0])
+        near = np.zeros(n, bool)
+        for pl in layout:
+            near |= loaded & _inside(np.nan_to_num(cop), dict(pl, size=(pl["size"][0] + 2 * margin,
+                                                                          pl["size"][1] + 2 * margin)))
+        edges = np.flatnonzero(np.diff(np.concatenate([[0], loaded.astype(np.int8), [0]])))
+        for a, b in zip(edges[::2], edges[1::2]):            # loaded frames a … b − 1
+            if near[a:b].any():
+                keep[max(a - 1, 0) * ratio:min(b * ratio + 1, n_analog)] = True
+    return keep
+
+
+def _walk_exact_1(folder, name, pw, lab, layout, strides, slip, pull, films) -> dict:
     geo = geometry(pw)
     segp = inertia(pw, geo)
     mass = sum(sp.mass for sp in segp.values())
@@ -361,12 +383,18 @@ def _walk_exact_1(folder, name, pw, lab, strides, slip, pull, films) -> dict:
     w = generate_walk(pw, duration=dur, rate=lab.point_rate, slip=slip, pull=pull)
     c = w.pelvis_coeffs
     grid = (pw, geo, segp, mass, c["t0"], c["period"], c["x"], c["y"], c["z"])
-    wa = evaluate(*grid, np.arange(int(round(dur * lab.point_rate)) * ratio) / lab.analog_rate, slip, pull, 0.0)
-    out = {"walk": w, "analog_time": wa.t, "foot_force": wa.foot_force, "foot_cop": wa.foot_cop,
-           "foot_free_moment": wa.foot_free_moment,
-           # only the loads at the analog rate (the rest of the truth is at the marker rate)
-           "analog_truth": {"grf": wa.dyn.F, "ext_force": wa.ext_force, **_foot_arrays(wa)},
-           "films": None, "film_arrays": {}}
+    # the feet's loads at the analog rate, where a plate may see them: the walker evaluated in
+    # the stances near a plate only (zero load elsewhere, which no plate measures)
+    ta = np.arange(len(w.t) * ratio) / lab.analog_rate
+    sel = _plate_stances(w, layout, ratio, len(ta))
+    wa = evaluate(*grid, ta[sel], slip, pull, 0.0)
+    loads = {"foot_force": {}, "foot_cop": {}, "foot_free_moment": {}}
+    for side in ("left", "right"):
+        for key, fill, width in (("foot_force", 0.0, 3), ("foot_cop", np.nan, 3), ("foot_free_moment", 0.0, 0)):
+            a = np.full((len(ta), width) if width else len(ta), fill)
+            a[sel] = getattr(wa, key)[side]
+            loads[key][side] = a
+    out = {"walk": w, "analog_time": ta, **loads, "films": None, "film_arrays": {}}
     if films:
         n_f = int(np.floor((dur - lab.film_lag) * lab.film_rate))
         tf = lab.film_lag + np.arange(n_f) / lab.film_rate
@@ -582,7 +610,8 @@ def _write_session(folder, *, seed, treadmill, params, lab, subject_id, session_
     pending = {}
     if pool is not None:
         for spec in sorted(specs, key=lambda sp: -sp["strides"]):
-            pending[spec["name"]] = pool.submit(_walk_exact, folder, spec["name"], spec["pw"], lab, spec["strides"],
+            pending[spec["name"]] = pool.submit(_walk_exact, folder, spec["name"], spec["pw"], lab, layout,
+                                                spec["strides"],
                                                 spec["slip"], spec["pull"], spec["films"])
 
     # ---- static: standing still on plate 2 (both feet), 3 s
@@ -672,16 +701,14 @@ def _write_session(folder, *, seed, treadmill, params, lab, subject_id, session_
         name = spec["name"]
         fut = pending.get(name)
         pre = fut.result() if fut is not None else _walk_exact(
-            folder, name, spec["pw"], lab, spec["strides"], spec["slip"], spec["pull"], spec["films"])
+            folder, name, spec["pw"], lab, layout, spec["strides"], spec["slip"], spec["pull"], spec["films"])
         w = pre["walk"]
         vals, labs, uns, plates, ptruth = _plates_from_feet(pre["analog_time"], pre["foot_force"], pre["foot_cop"],
                                                              pre["foot_free_moment"], layout, rng, lab,
                                                              baseline=not treadmill)
         analog = Analogs(tuple(labs), vals, tuple(uns), lab.analog_rate)
         arrays = _walk_truth_arrays(w)
-        for k, v in pre["analog_truth"].items():
-            arrays[f"analog_{k}"] = v
-        arrays["analog_time"] = pre["analog_time"]
+        arrays["analog_time"] = pre["analog_time"]           # the plates' truth is at these times
         arrays.update(plates_arrays(ptruth))
         for side in ("left", "right"):
             for k in ("foot_strike", "foot_off"):
