@@ -300,17 +300,21 @@ def _stance_end(at: float, k, p: WalkerParams, geo: Geometry, side: str, x0: flo
     """The state of stance ``k`` at its phase ``at`` (0: heel strike, 1: toe off) that a swing
     starts from or ends in: the MTP joint's position and the foot elevation as Jets (value,
     velocity, acceleration, exact), and their third time derivatives, by a one-sided difference
-    of the exact accelerations."""
+    of the exact accelerations. ``k`` (one per time) takes a few values (one per stride): each
+    is evaluated once."""
     ts = p.stance_fraction * p.stride_time
-    n = np.shape(k)
+    ku, inv = np.unique(np.asarray(k, float), return_inverse=True)
+    n = ku.shape
     states = []
     for s0 in (at, at + (h if at == 0 else -h)):
         sj = J.Jet(np.full(n, s0), np.full(n, 1.0 / ts), np.zeros(n))
-        R, A, e, _, _ = _stance(sj, k, p, geo, side, x0, slip)
+        R, A, e, _, _ = _stance(sj, ku, p, geo, side, x0, slip)
         states.append((apply(R, A, geo.mtp), e))
     (M, e), (M_h, e_h) = states
     sgn = 1.0 if at == 0 else -1.0
-    return M, e, sgn * (M_h.dd - M.dd) / (h * ts), sgn * (e_h.dd - e.dd) / (h * ts)
+    inv = inv.reshape(np.shape(k))
+    return (M[inv], e[inv], (sgn * (M_h.dd - M.dd) / (h * ts))[inv],
+            (sgn * (e_h.dd - e.dd) / (h * ts))[inv])
 
 
 def _stance(s: J.Jet, k: np.ndarray, p: WalkerParams, geo: Geometry, side: str, x0: float,
