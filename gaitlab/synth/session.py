@@ -201,10 +201,12 @@ def _foot_arrays(w: Walk) -> dict:
     return out
 
 
-def _posed(times, p, geo, params, mass, rel_fn, pelvis_z, ext=None):
+def _posed(times, p, geo, params, mass, rel_fn, pelvis_z, ext=None, *, at=(0.0, 0.0)):
+    """A body posed by joint rotations ``rel_fn(t)``, its pelvis upright at ``at`` (x, y) and
+    height ``pelvis_z``: kinematics and dynamics at ``times``."""
     t = J.time_jet(times)
     n = len(times)
-    origin = J.const(np.tile([0.0, 0.0, pelvis_z], (n, 1)))
+    origin = J.const(np.tile([at[0], at[1], pelvis_z], (n, 1)))
     R = J.const(np.broadcast_to(np.eye(3), (n, 3, 3)).copy())
     kin = pose_kinematics(t, p, geo, pelvis_origin=origin, pelvis_R=R, rel=rel_fn(t))
     dyn = dynamics(kin, params, mass, np.zeros((n, 3)), None)
@@ -621,20 +623,15 @@ def _write_session(folder, *, seed, treadmill, params, lab, subject_id, session_
         ta = np.arange(n * ratio) / lab.analog_rate
         centre = np.array(layout[min(1, len(layout) - 1)]["centre"])
         x_off = centre[0] - (geo.heel[0] + geo.mtp[0]) / 2 + 0.045 * p.height
-        kin, dyn = _posed(times, p, geo, segp, mass, lambda t: {}, z_stand)
-        for s in SEGMENTS:
-            kin.origin[s] = kin.origin[s] + np.array([x_off, centre[1] if not treadmill else 0.0, 0.0])
-        kin_a, dyn_a = _posed(ta, p, geo, segp, mass, lambda t: {}, z_stand)
-        for s in SEGMENTS:
-            kin_a.origin[s] = kin_a.origin[s] + np.array([x_off, centre[1] if not treadmill else 0.0, 0.0])
-        dyn = dynamics(kin, segp, mass, np.zeros((n, 3)), None)
-        dyn_a = dynamics(kin_a, segp, mass, np.zeros((len(ta), 3)), None)
-        # each foot carries half the weight, COP under its ankle (the net COP under the COM)
-        com = dyn_a.com.v
+        kin, dyn = _posed(times, p, geo, segp, mass, lambda t: {}, z_stand,
+                          at=(x_off, centre[1] if not treadmill else 0.0))
+        # each foot carries half the weight, COP under its ankle (the net COP under the COM);
+        # the body is still, so each analog sample holds its marker frame's values
+        com = np.repeat(dyn.com.v, ratio, axis=0)
         foot_force, foot_cop, foot_tz = {}, {}, {}
         for side, sg in (("left", "_l"), ("right", "_r")):
-            foot_force[side] = dyn_a.F / 2
-            c = kin_a.origin["foot" + sg].v.copy()
+            foot_force[side] = np.repeat(dyn.F, ratio, axis=0) / 2
+            c = np.repeat(kin.origin["foot" + sg].v, ratio, axis=0)
             c[:, 0] = com[:, 0]
             c[:, 2] = 0.0
             foot_cop[side] = c
@@ -645,8 +642,8 @@ def _write_session(folder, *, seed, treadmill, params, lab, subject_id, session_
         analog = Analogs(tuple(labs), vals, tuple(uns), lab.analog_rate)
         arrays = {"time": times, "R": np.stack([kin.R[s].v for s in SEGMENTS], 1),
                   "origin": np.stack([kin.origin[s].v for s in SEGMENTS], 1), "com": dyn.com.v,
-                  "H": dyn.H, "grf": dyn_a.F, **plates_arrays(ptruth)}
-        films = films_fn(kin_a, dyn_a) if films_fn else None
+                  "H": dyn.H, "grf": dyn.F, **plates_arrays(ptruth)}
+        films = films_fn(kin, dyn) if films_fn else None
         # the three floor markers under each foot (digitised before the subject stood on them)
         fixed = {f"FLOOR_{side[0].upper()}{k + 1}": pt for side, pts in floor_markers.items()
                  for k, pt in enumerate(pts)} if films_fn else None
@@ -669,18 +666,18 @@ def _write_session(folder, *, seed, treadmill, params, lab, subject_id, session_
     # ---- calibration: standing on three floor markers under each foot
     floor_markers = {}
 
-    def cal_films(kin_a, dyn_a):
+    def cal_films(kin, dyn):
         films = {}
         n_f = int(round(3.0 * lab.film_rate))
         for side, sg in (("left", "_l"), ("right", "_r")):
             lay = film_layout(geo, side)
             pts_foot = np.array([[geo.heel[0] + 0.03, 0.0], [geo.mtp[0] - 0.01, 0.025], [geo.mtp[0] - 0.01, -0.025]])
-            R0 = kin_a.R["foot" + sg].v[0]
-            A0 = kin_a.origin["foot" + sg].v[0]
+            R0 = kin.R["foot" + sg].v[0]
+            A0 = kin.origin["foot" + sg].v[0]
             lab_pts = A0 + np.column_stack([pts_foot, np.full(3, -geo.ankle_height)]) @ R0.T
             lab_pts[:, 2] = 0.0
             floor_markers[side] = lab_pts
-            base = film_frames(np.full(n_f, dyn_a.F[0, 2] / 2), np.tile([[0.06, 0.0]], (n_f, 1)), lay, gain=lab.film_gain)
+            base = film_frames(np.full(n_f, dyn.F[0, 2] / 2), np.tile([[0.06, 0.0]], (n_f, 1)), lay, gain=lab.film_gain)
             spikes = np.zeros(lay.mask.shape)
             for q in pts_foot:
                 d2 = ((lay.xy - q) ** 2).sum(-1)
