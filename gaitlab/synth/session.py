@@ -569,7 +569,9 @@ def _write_session(folder, *, seed, treadmill, params, lab, subject_id, session_
         truth_arrays["markers_clean"] = clean
         truth_arrays["marker_labels"] = np.array(labels)
         truth_arrays["marker_gaps"] = gap_mask
-        written.append(writer.submit(np.savez_compressed, tdir / f"{name}.npz", **truth_arrays))
+        # uncompressed: the truth's float64 arrays deflate by only ~30 %, and deflating them was
+        # 2.3 s of CPU in the default session (45 MB of truth instead of 20)
+        written.append(writer.submit(np.savez, tdir / f"{name}.npz", **truth_arrays))
         trials_toml.append((name, f"{name}.c3d", kind, pressure))
         dur = len(times) / lab.point_rate
         metrics.append(dict(trial=name, side="", cycle="", metric="trial_duration", value=dur, unit="s"))
