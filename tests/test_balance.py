@@ -144,13 +144,13 @@ def test_limits_and_margins_noise_free_equal_truth_metrics(quiet):
 def test_walk_against_truth_with_default_noise(session):
     """Default noise, markers and plates low-passed at 12 Hz for the body's dynamics
     (``[joint_loads] cutoff_hz``): per-cycle WBAM ranges within 5 % of the truth's (issue;
-    measured within 3.8 %; at 10 Hz the sagittal ranges lose 4–5 % to the filter, which cuts the
-    walker's sharp momentum change as the swing foot lands);
+    measured within 3.8 %; at 10 Hz the sagittal ranges lose 0.4–2.7 % to the filter, which cuts
+    the walker's sharp momentum change as the swing foot lands);
     loading and push-off RCOF peaks within 0.01 (issue) of the same definition applied to the
     exact foot loads; the sagittal placement limit within 1 % of stride (issue) and the frontal
     one within 5 % of step width of the limits computed from the exact H, COM and COPs; the MoS
     as close as the body model's COM and velocity allow. At the pipeline's default 6 Hz the
-    sagittal WBAM ranges come out 8 % low (frontal and transverse within 3 %) for that reason."""
+    sagittal WBAM ranges come out 4–8 % low (frontal and transverse within 2.1 %) for that reason."""
     z, meta = _truth(session, "walk01")
     b, rows, g, jl = _run(session, "walk01", "walk", cutoff_hz=12.0)
     m, h = meta["subject"]["mass_kg"], meta["subject"]["height_m"]

@@ -106,13 +106,15 @@ def _stance_moments(jl, z, meta, cutoff):
 
 def test_peak_moments_with_default_noise(session, truth):
     """Default marker and plate noise, kinetics cut-off 15 Hz for markers and plates alike:
-    peak sagittal ankle, knee and hip moments over stance within 5 % (the issue's figure) of the
-    truth low-passed at the same 15 Hz — the pipeline's own error, from noise and estimation
-    (measured on this seed: hip 1.0 %, knee 4.2 %, ankle 0.1 %). Against the raw truth the
-    issue's 5 % is NOT met for the hip: the walker's moments carry a 40 ms transient late in
-    stance (its pelvis turns upward sharply as the swing foot lands, a synthetic artefact), which
-    any filter cuts — raw errors hip 12–15 %, knee ≤ 5.2 %, ankle ≤ 5 % at 15 Hz (note; the issue
-    stays open). At the 6 Hz default the stance curves follow the band-limited truth (r > 0.99)."""
+    peak sagittal ankle, knee and hip moments over stance within 5 % of the truth (the issue's
+    figure and criterion; measured on this seed: hip ≤ 0.8 %, knee ≤ 4.8 %, ankle ≤ 1.6 %), and
+    within 5 % of the truth low-passed at the same 15 Hz (the pipeline's own error, from noise
+    and estimation). Over seeds 3–8 (54 peaks) the raw errors are hip −1.6…+7.8 %, knee
+    −5.1…+4.0 %, ankle −1.8…−0.8 %: two peaks are over 5 % (seed 5's hip, 7.8 %; seed 7's
+    knee, −5.1 %), by noise and estimation rather than the filter (against the truth low-passed
+    alike: 6.5 % and −4.4 %), so the issue stays open (note).
+    Lower cut-offs lose the knee's peak (10 Hz: −6…−10 %; the walker's stance moments
+    oscillate at ~7 Hz), higher ones let the noise in (20 Hz: hip up to 15 %)."""
     z, meta = truth
     mass = meta["subject"]["mass_kg"]
     cut = 15.0
@@ -124,11 +126,10 @@ def test_peak_moments_with_default_noise(session, truth):
     print("peak errors at 15 Hz against the band-limited truth (%):",
           {f"{j} {s[0]}{c}": round(100 * e, 1) for (j, s, c), e in errs.items()},
           "against the raw truth (%):", {f"{j} {s[0]}{c}": round(100 * e, 1) for (j, s, c), e in raw.items()})
-    for key, e in errs.items():
-        assert abs(e) < 0.05, (key, e)
+    for key in moments:
+        assert abs(raw[key]) < 0.05 and abs(errs[key]) < 0.05, (key, raw[key], errs[key])
     # the 6 Hz default: the stance curves follow the truth band-limited alike (r > 0.99, measured
-    # ≥ 0.998; the raw truth's late-stance transient, which 6 Hz cannot carry, lowers r against
-    # it to 0.94)
+    # ≥ 0.998; against the raw truth, whose ~7 Hz oscillations 6 Hz cannot carry, r is 0.96-0.998)
     jl6, w6 = _stages(session / "walk01.c3d", cutoff_hz=None, mass=mass, sex=meta["subject"]["sex"])
     moments6 = _stance_moments(jl6, z, meta, w6.cutoff_hz)
     rs = {k: np.corrcoef(est, band)[0, 1] for k, (est, true, band) in moments6.items()}

@@ -244,7 +244,7 @@ def test_walker_looks_like_walking(overground):
     assert swing > 20
     bw = meta["subject"]["mass_kg"] * G
     peak = (z["foot_force_left"][:, 2].max()) / bw
-    assert 1.0 < peak < 1.6
+    assert 1.0 < peak < 1.45          # 1.33 BW at 1.20 m/s (people: 1.1-1.3)
 
 
 def test_perturbation_and_slip(overground):

@@ -8,7 +8,7 @@ so velocities and accelerations are exact):
    (forefoot rocker) and leaves still rolling. In swing the MTP joint and the foot's
    elevation follow septic Hermite curves from the toe-off state to the next heel-strike state
    (value, velocity, acceleration, jerk), so the path is C3 through both events, with an
-   early-swing lift, lead and toe-up pitch.
+   early-swing lift, lead and toe-up pitch and a late-swing lag (:data:`LATE_LAG`).
 2. Pelvis. Prescribed orientation (tilt, obliquity, rotation). Its horizontal path is solved
    on a periodic grid so that the whole-body centre of pressure follows the force-weighted
    nominal heel-to-toe path of the feet in contact (the COP lies under the stance foot by
@@ -246,6 +246,12 @@ TOE_ROLL_RATE = 2.0
 LIFT, LIFT_PEAK = 0.02, 0.33
 #: how far (m) the swing foot leads its Hermite path early in swing (same profile as the lift)
 SWING_LEAD = 0.05
+#: how far (m) the swing foot lags its Hermite path late in swing, and where in the swing the
+#: lag peaks (profile u^m (1 − u)⁴: C3 at heel strike). Without it the foot, whose septic path
+#: is flat for its last ~15 %, reached its footprint early and waited there while the hip caught
+#: up: the swing leg straightened ~60 ms before heel strike and flexed again, and the body was
+#: thrown up (vertical force bursts of 1.5–1.9 BW, a 40 ms transient in the hip moment)
+LATE_LAG, LATE_PEAK = 0.08, 0.75
 #: how far (rad) the swing foot pitches up from its Hermite path early in swing (same profile)
 SWING_PITCH_UP = np.deg2rad(25.0)
 
@@ -355,8 +361,8 @@ def foot_path(t: J.Jet, p: WalkerParams, geo: Geometry, side: str, *, x0: float,
     Hermite in time of the MTP joint's position and of the foot elevation from the toe-off
     state to the next heel-strike state (:func:`_stance_end`: value, velocity, acceleration,
     jerk), so the path is C3 through both events, plus the early-swing :data:`LIFT`,
-    :data:`SWING_LEAD` and :data:`SWING_PITCH_UP`; the toes go from flat to in line with the
-    foot, never pointing down.
+    :data:`SWING_LEAD` and :data:`SWING_PITCH_UP` and the late-swing :data:`LATE_LAG`; the toes
+    go from flat to in line with the foot, never pointing down.
     """
     T, ts = p.stride_time, p.stance_fraction * p.stride_time
     t_sw = T - ts
@@ -381,7 +387,11 @@ def foot_path(t: J.Jet, p: WalkerParams, geo: Geometry, side: str, *, x0: float,
     u2 = u * u
     early = u2 * u2 * _power(1.0 - u, m) * (1.0 / (LIFT_PEAK ** 4 * (1.0 - LIFT_PEAK) ** m))
     bump = early * LIFT
-    lead = early * SWING_LEAD
+    mm = 4.0 * LATE_PEAK / (1.0 - LATE_PEAK)          # u^mm (1 − u)⁴ peaks at LATE_PEAK
+    om = 1.0 - u
+    om2 = om * om
+    late = _power(u, mm) * om2 * om2 * (1.0 / (LATE_PEAK ** mm * (1.0 - LATE_PEAK) ** 4))
+    lead = early * SWING_LEAD - late * LATE_LAG
     fwd = Rz.v[:, :, 0]                                  # the foot's forward direction
     M_sw = _hermite7(u, M0, M1, jM0, jM1, t_sw) + J.stack([lead * fwd[:, 0], lead * fwd[:, 1], bump], -1)
     e_sw = _hermite7(u, e0, e1, je0, je1, t_sw) + early * SWING_PITCH_UP
@@ -789,7 +799,7 @@ def _fit_pelvis_height(target: np.ndarray, cap: np.ndarray, period: float, mu: f
 
 def generate_walk(p: WalkerParams, *, duration: float, rate: float, t0: float = 0.0,
                   slip: SlipSpec | None = None, pull: Pull | None = None,
-                  settle: int = 4, x_start: float = 0.0, cop_share: float = 0.5,
+                  settle: int = 4, x_start: float = 0.0, cop_share: float = 0.45,
                   solve_rate: float | None = None) -> Walk:
     """Generate a walk of ``duration`` s sampled at ``rate`` Hz (the pelvis solve treats one
     stride, or with a slip or pull the whole trial in whole strides, as one period in the
@@ -803,7 +813,8 @@ def generate_walk(p: WalkerParams, *, duration: float, rate: float, t0: float = 
 
     With a ``pull``, the unperturbed walk is converged first and the pull brought in over four
     iterations (continuation). The walker resists it partly with its ankles: a share
-    ``cop_share`` of the COP displacement the pull would cause is let happen (the COP moves
+    ``cop_share`` (45 %: at 50 % the COP of the perturbation trial left the foot in 5.0 % of its
+    loaded frames) of the COP displacement the pull would cause is let happen (the COP moves
     forward under the foot), the rest is taken up by the pelvis path. A slip is brought in the
     same way.
     """
