@@ -22,6 +22,14 @@ from gaitlab.synth.walker import SEGMENTS
 from gaitlab.tracking import segment_poses
 
 
+#: markers and plates low-passed at this cut-off for the body's dynamics in the default-noise
+#: tests (``[joint_loads] cutoff_hz``): over seeds 3–8 (36 cycles per plane) the WBAM ranges
+#: come out sagittal −3.0…+0.5 %, frontal −4.4…+4.5 %, transverse −1.1…+0.7 % of the truth's;
+#: at 12 Hz the noise lifts frontal ranges up to +5.8 % (seed 5), at 6 Hz the filter cuts
+#: the sagittal ones by 4–8 %
+BODY_CUTOFF_HZ = 10.0
+
+
 @pytest.fixture(scope="module")
 def session(tmp_path_factory):
     """A whole synthetic session (walk, perturbation, slip) with the lab's default noise."""
@@ -142,17 +150,17 @@ def test_limits_and_margins_noise_free_equal_truth_metrics(quiet):
 
 
 def test_walk_against_truth_with_default_noise(session):
-    """Default noise, markers and plates low-passed at 12 Hz for the body's dynamics
-    (``[joint_loads] cutoff_hz``): per-cycle WBAM ranges within 5 % of the truth's (issue;
-    measured within 3.8 %; at 10 Hz the sagittal ranges lose 0.4–2.7 % to the filter, which cuts
-    the walker's sharp momentum change as the swing foot lands);
+    """Default noise, markers and plates low-passed at :data:`BODY_CUTOFF_HZ` for the body's
+    dynamics: per-cycle WBAM ranges within 5 % of the truth's (issue; measured on this seed
+    within 2.7 %; the sagittal ranges lose 0.4–2.7 % to the filter, which cuts the walker's
+    sharp momentum change as the swing foot lands);
     loading and push-off RCOF peaks within 0.01 (issue) of the same definition applied to the
     exact foot loads; the sagittal placement limit within 1 % of stride (issue) and the frontal
     one within 5 % of step width of the limits computed from the exact H, COM and COPs; the MoS
     as close as the body model's COM and velocity allow. At the pipeline's default 6 Hz the
     sagittal WBAM ranges come out 4–8 % low (frontal and transverse within 2.1 %) for that reason."""
     z, meta = _truth(session, "walk01")
-    b, rows, g, jl = _run(session, "walk01", "walk", cutoff_hz=12.0)
+    b, rows, g, jl = _run(session, "walk01", "walk", cutoff_hz=BODY_CUTOFF_HZ)
     m, h = meta["subject"]["mass_kg"], meta["subject"]["height_m"]
     tt = z["time"]
     Ht = z["H"] / (m * h * np.sqrt(9.81 * h))
@@ -341,8 +349,8 @@ def test_ior_marker_set_on_the_synthetic_walk(session):
     """The synthetic walk relabelled with the IOR full-body names (and only those: no sacrum,
     toe or hand-end marker, which the model builds as midpoints) is tracked by the ``ior``
     model without a session calibration; its whole-body H gives per-cycle WBAM ranges within
-    5 % of the truth's (the issue's figure for default noise; measured within 4.0 %), kinetics
-    at 12 Hz as in the test above (at 10 Hz its sagittal ranges come out up to 5.3 % low), and
+    5 % of the truth's (the issue's figure for default noise; measured within 2.8 %), kinetics
+    at :data:`BODY_CUTOFF_HZ` as in the test above, and
     the momentum balance holds as well as with the lab's own marker set (within 0.1 N·m/kg RMS
     of it)."""
     from gaitlab.trial import Markers
@@ -359,7 +367,7 @@ def test_ior_marker_set_on_the_synthetic_walk(session):
         g = gait_events(trial, fm, w)
         jc = joint_centres(trial, fm, segment_poses(trial, fm))
         assert jc.model == name
-        jl = joint_loads(trial, fm, jc, w, g, cutoff_hz=12.0)
+        jl = joint_loads(trial, fm, jc, w, g, cutoff_hz=BODY_CUTOFF_HZ)
         b = balance_metrics(trial, fm, w, g, jl, joint_angles(trial, jc, g))
         rows[name] = ({(r.get("side", ""), r.get("cycle", ""), r["metric"]): r["value"] for r in b.metrics()}, g)
     m, h = s["mass_kg"], s["height_m"]
