@@ -32,7 +32,7 @@ from .film import REGIONS, film_frames, film_layout
 from .markers import marker_set
 from .walker import (JOINTS, SEGMENTS, Pull, SlipSpec, Walk, WalkerParams, evaluate,
                      generate_walk, geometry, inertia, joint_rotation, pose_kinematics, dynamics,
-                     standing_height, s5, clip01, leg_joint_loads)
+                     standing_height, s5, clip01, leg_joint_loads, angular)
 
 __all__ = ["LabConfig", "write_session", "wrench_channels"]
 
@@ -201,16 +201,20 @@ def _foot_arrays(w: Walk) -> dict:
     return out
 
 
-def _posed(times, p, geo, params, mass, rel_fn, pelvis_z, ext=None, *, at=(0.0, 0.0)):
+def _pose(times, p, geo, rel_fn, pelvis_z, *, at=(0.0, 0.0)):
     """A body posed by joint rotations ``rel_fn(t)``, its pelvis upright at ``at`` (x, y) and
-    height ``pelvis_z``: kinematics and dynamics at ``times``."""
+    height ``pelvis_z``: its kinematics at ``times``."""
     t = J.time_jet(times)
     n = len(times)
     origin = J.const(np.tile([at[0], at[1], pelvis_z], (n, 1)))
     R = J.const(np.broadcast_to(np.eye(3), (n, 3, 3)).copy())
-    kin = pose_kinematics(t, p, geo, pelvis_origin=origin, pelvis_R=R, rel=rel_fn(t))
-    dyn = dynamics(kin, params, mass, np.zeros((n, 3)), None)
-    return kin, dyn
+    return pose_kinematics(t, p, geo, pelvis_origin=origin, pelvis_R=R, rel=rel_fn(t))
+
+
+def _posed(times, p, geo, params, mass, rel_fn, pelvis_z, *, at=(0.0, 0.0)):
+    """:func:`_pose` and its dynamics (no external force)."""
+    kin = _pose(times, p, geo, rel_fn, pelvis_z, at=at)
+    return kin, dynamics(kin, params, mass, np.zeros((len(times), 3)), None)
 
 
 def _functional_rel(joint: str, duration: float):
@@ -659,10 +663,11 @@ def _write_session(folder, *, seed, treadmill, params, lab, subject_id, session_
         dur = 10.0
         n = int(round(dur * lab.point_rate))
         times = np.arange(n) / lab.point_rate
-        kin, dyn = _posed(times, p, geo, segp, mass, _functional_rel(joint, dur), z_stand + 0.05)
+        # the subject holds a frame: no loads to compute, only the poses and their ω
+        kin = _pose(times, p, geo, _functional_rel(joint, dur), z_stand + 0.05)
         arrays = {"time": times, "R": np.stack([kin.R[s].v for s in SEGMENTS], 1),
                   "origin": np.stack([kin.origin[s].v for s in SEGMENTS], 1),
-                  "omega": np.stack([dyn.omega[s] for s in SEGMENTS], 1)}
+                  "omega": np.stack([angular(kin.R[s])[0] for s in SEGMENTS], 1)}
         write_trial(f"func_{joint}", "functional", kin, times, None, [], Events(), arrays)
 
     # ---- calibration: standing on three floor markers under each foot
@@ -721,8 +726,14 @@ def _write_session(folder, *, seed, treadmill, params, lab, subject_id, session_
         metrics.extend(pre["metrics"])
         return w
 
-    for spec in specs:
+    # in the order the exact states come back (longest first), so that the last trial to be
+    # noised and written is the last one computed; session.toml and the truth's metrics are put
+    # back in the trials' own order below
+    for spec in sorted(specs, key=lambda sp: -sp["strides"]):
         walk_trial(spec)
+    rank = {name: i for i, (name, *_) in enumerate(trials_toml) if name not in {sp["name"] for sp in specs}}
+    rank.update({sp["name"]: len(rank) + i for i, sp in enumerate(specs)})
+    trials_toml.sort(key=lambda tr: rank[tr[0]])
     for f in written:
         f.result()                         # a failed write raises here
     if slip is not None:
@@ -751,6 +762,7 @@ def _write_session(folder, *, seed, treadmill, params, lab, subject_id, session_
         length = 0.146 * p.height if base == "forearm" else geo.lengths[base]
         metrics.append(dict(trial="", side=side, cycle="", metric=f"segment_length_{base}",
                             value=float(length), unit="m"))
+    metrics.sort(key=lambda r: rank.get(r["trial"], len(rank)))       # stable: trial by trial
     _write_metrics(tdir / "truth_metrics.csv", metrics, subject_id, session_id or ("treadmill" if treadmill else "overground"))
     truth = {
         "subject": {"id": subject_id, "mass_kg": mass, "height_m": p.height, "sex": p.sex},
