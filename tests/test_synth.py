@@ -48,10 +48,11 @@ def _ezc3d_plates(path):
 
 
 def test_deterministic(tmp_path):
-    """Same seed, byte-identical files (every file of the session and its truth)."""
-    small = LabConfig(n_walks=1)
-    a = write_session(tmp_path / "a", seed=7, lab=small, special_trials=False)
-    b = write_session(tmp_path / "b", seed=7, lab=small, special_trials=False)
+    """Same seed, byte-identical files (every file of the session and its truth), whether the
+    walking trials' exact states are computed in worker processes or not."""
+    small = LabConfig(n_walks=2)
+    a = write_session(tmp_path / "a", seed=7, lab=small, special_trials=False, jobs=2)
+    b = write_session(tmp_path / "b", seed=7, lab=small, special_trials=False, jobs=1)
     files = sorted(p.relative_to(a) for p in a.rglob("*") if p.is_file())
     assert len(files) > 15
     for f in files:

@@ -619,8 +619,7 @@ def _write_session(folder, *, seed, treadmill, params, lab, subject_id, session_
     if pool is not None:
         for spec in sorted(specs, key=lambda sp: -sp["strides"]):
             pending[spec["name"]] = pool.submit(_walk_exact, folder, spec["name"], spec["pw"], lab, layout,
-                                                spec["strides"],
-                                                spec["slip"], spec["pull"], spec["films"])
+                                                spec["strides"], spec["slip"], spec["pull"], spec["films"])
 
     # ---- static: standing still on plate 2 (both feet), 3 s
     def standing(name, kind, duration, films_fn=None):
