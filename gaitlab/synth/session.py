@@ -616,8 +616,11 @@ def _write_session(folder, *, seed, treadmill, params, lab, subject_id, session_
                        films=False, gaps=False),
                   dict(name="slip", kind="slip", strides=6, pw=p, slip=slip, pull=None, films=False, gaps=False)]
     pending = {}
+    order = sorted(specs, key=lambda sp: -sp["strides"])
     if pool is not None:
-        for spec in sorted(specs, key=lambda sp: -sp["strides"]):
+        # all but the shortest go to the workers; the shortest is computed here once the
+        # standing trials are written, so that no core idles while the last trial is computed
+        for spec in order[:-1]:
             pending[spec["name"]] = pool.submit(_walk_exact, folder, spec["name"], spec["pw"], lab, layout,
                                                 spec["strides"], spec["slip"], spec["pull"], spec["films"])
 
@@ -699,12 +702,17 @@ def _write_session(folder, *, seed, treadmill, params, lab, subject_id, session_
 
     standing("calibration", "calibration", 3.0, films_fn=cal_films)
 
-    # ---- walks: exact states in worker processes, noise here in trial order
+    # ---- walks: exact states in worker processes (and here), noise here in a fixed order
+    def exact(spec):
+        return _walk_exact(folder, spec["name"], spec["pw"], lab, layout, spec["strides"], spec["slip"],
+                           spec["pull"], spec["films"])
+
+    done = {order[-1]["name"]: exact(order[-1])} if pool is not None else {}
+
     def walk_trial(spec):
         name = spec["name"]
         fut = pending.get(name)
-        pre = fut.result() if fut is not None else _walk_exact(
-            folder, name, spec["pw"], lab, layout, spec["strides"], spec["slip"], spec["pull"], spec["films"])
+        pre = fut.result() if fut is not None else done.pop(name) if name in done else exact(spec)
         w = pre["walk"]
         vals, labs, uns, plates, ptruth = _plates_from_feet(pre["analog_time"], pre["foot_force"], pre["foot_cop"],
                                                              pre["foot_free_moment"], layout, rng, lab,
@@ -728,7 +736,7 @@ def _write_session(folder, *, seed, treadmill, params, lab, subject_id, session_
     # in the order the exact states come back (longest first), so that the last trial to be
     # noised and written is the last one computed; session.toml and the truth's metrics are put
     # back in the trials' own order below
-    for spec in sorted(specs, key=lambda sp: -sp["strides"]):
+    for spec in order:
         walk_trial(spec)
     rank = {name: i for i, (name, *_) in enumerate(trials_toml) if name not in {sp["name"] for sp in specs}}
     rank.update({sp["name"]: len(rank) + i for i, sp in enumerate(specs)})
