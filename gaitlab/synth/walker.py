@@ -951,8 +951,6 @@ def pose_kinematics(t: J.Jet, p: WalkerParams, geo: Geometry, *, pelvis_origin: 
     (identity), so with ``rel = {}`` the body stands with every segment frame parallel to the
     pelvis frame.
     """
-    n = t.shape
-    eye = J.const(np.broadcast_to(np.eye(3), n + (3, 3)))
     L = geo.lengths
     R, O = {"pelvis": pelvis_R}, {"pelvis": pelvis_origin}
     local_origin = {
@@ -967,8 +965,8 @@ def pose_kinematics(t: J.Jet, p: WalkerParams, geo: Geometry, *, pelvis_origin: 
     joint_of = {d: j for j, (_, d) in JOINTS.items()}
     for seg in SEGMENTS[1:]:
         parent = PARENT[seg]
-        rj = rel.get(joint_of[seg], eye)
-        R[seg] = J.matmul(R[parent], rj)
+        rj = rel.get(joint_of[seg])
+        R[seg] = R[parent] if rj is None else J.matmul(R[parent], rj)      # R · I is R: no product
         O[seg] = apply(R[parent], O[parent], local_origin[seg])
     return Kinematics(R=R, origin=O, feet={})
 
