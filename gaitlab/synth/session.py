@@ -187,13 +187,6 @@ def _walk_truth_arrays(w: Walk) -> dict:
     for key, (F, M) in leg_joint_loads(w).items():      # on the distal subtree, about the joint
         out[f"joint_force_{key}"] = F
         out[f"joint_moment_{key}"] = M
-    out.update(_foot_arrays(w))
-    return out
-
-
-def _foot_arrays(w: Walk) -> dict:
-    """Each foot's ground reaction: force (N), COP (m) and free moment (N·m), time first."""
-    out = {}
     for side in ("left", "right"):
         out[f"foot_force_{side}"] = w.foot_force[side]
         out[f"foot_cop_{side}"] = w.foot_cop[side]
@@ -367,12 +360,11 @@ def _plate_stances(w: Walk, layout: list[dict], ratio: int, n_analog: int, *, ma
     keep = np.zeros(n_analog, bool)
     n = len(w.t)
     for side in ("left", "right"):
-        cop = w.foot_cop[side]
-        loaded = ~np.isnan(cop[:, 0])
+        loaded = ~np.isnan(w.foot_cop[side][:, 0])
+        cop = np.nan_to_num(w.foot_cop[side])
         near = np.zeros(n, bool)
         for pl in layout:
-            near |= loaded & _inside(np.nan_to_num(cop), dict(pl, size=(pl["size"][0] + 2 * margin,
-                                                                          pl["size"][1] + 2 * margin)))
+            near |= loaded & _inside(cop, dict(pl, size=(pl["size"][0] + 2 * margin, pl["size"][1] + 2 * margin)))
         edges = np.flatnonzero(np.diff(np.concatenate([[0], loaded.astype(np.int8), [0]])))
         for a, b in zip(edges[::2], edges[1::2]):            # loaded frames a … b − 1
             if near[a:b].any():
@@ -395,10 +387,10 @@ def _walk_exact_1(folder, name, pw, lab, layout, strides, slip, pull, films) -> 
     sel = _plate_stances(w, layout, ratio, len(ta))
     wa = evaluate(*grid, ta[sel], slip, pull, 0.0)
     loads = {"foot_force": {}, "foot_cop": {}, "foot_free_moment": {}}
-    for side in ("left", "right"):
-        for key, fill, width in (("foot_force", 0.0, 3), ("foot_cop", np.nan, 3), ("foot_free_moment", 0.0, 0)):
-            a = np.full((len(ta), width) if width else len(ta), fill)
-            a[sel] = getattr(wa, key)[side]
+    for key, fill in (("foot_force", 0.0), ("foot_cop", np.nan), ("foot_free_moment", 0.0)):
+        for side, part in getattr(wa, key).items():
+            a = np.full((len(ta),) + part.shape[1:], fill)
+            a[sel] = part
             loads[key][side] = a
     out = {"walk": w, "analog_time": ta, **loads, "films": None, "film_arrays": {}}
     if films:
@@ -738,8 +730,8 @@ def _write_session(folder, *, seed, treadmill, params, lab, subject_id, session_
     # back in the trials' own order below
     for spec in order:
         walk_trial(spec)
-    rank = {name: i for i, (name, *_) in enumerate(trials_toml) if name not in {sp["name"] for sp in specs}}
-    rank.update({sp["name"]: len(rank) + i for i, sp in enumerate(specs)})
+    walks = [sp["name"] for sp in specs]
+    rank = {name: i for i, name in enumerate([tr[0] for tr in trials_toml if tr[0] not in walks] + walks)}
     trials_toml.sort(key=lambda tr: rank[tr[0]])
     for f in written:
         f.result()                         # a failed write raises here
