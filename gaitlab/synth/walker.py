@@ -507,9 +507,9 @@ def _reach(geo: Geometry, knee_deg):
     return np.sqrt(L1 ** 2 + L2 ** 2 + 2 * L1 * L2 * np.cos(np.deg2rad(knee_deg)))
 
 
-def body_kinematics(t: J.Jet, p: WalkerParams, geo: Geometry, pelvis_xy: J.Jet, feet: dict,
-                    pelvis_z: J.Jet, strict: bool = True) -> Kinematics:
-    """All segment poses for a given pelvis path (the solve provides it)."""
+def _pelvis_pose(t: J.Jet, p: WalkerParams, pelvis_xy: J.Jet, pelvis_z: J.Jet):
+    """The pelvis's rotation (n, 3, 3) and origin (n, 3), as Jets, and its tilt, obliquity and
+    rotation angles (the trunk and head follow them)."""
     w = 2 * np.pi / p.stride_time
     # pelvis: anterior tilt 10° ± 2°, obliquity ±4°, rotation ±4° (right-side phase = left + π)
     tilt = J.fourier(t, w, [np.deg2rad(10.0), (0.0, 0.0), (np.deg2rad(2.0), 0.0)])
@@ -517,6 +517,22 @@ def body_kinematics(t: J.Jet, p: WalkerParams, geo: Geometry, pelvis_xy: J.Jet, 
     yaw = J.fourier(t, w, [0.0, (np.deg2rad(4.0), 0.0)])
     R_p = cardan("zxy", yaw, obl, tilt)
     origin_p = J.stack([pelvis_xy[..., 0], pelvis_xy[..., 1], pelvis_z], -1)
+    return R_p, origin_p, (tilt, obl, yaw)
+
+
+def _hips(t: J.Jet, p: WalkerParams, geo: Geometry, pelvis_xy: J.Jet, pelvis_z: J.Jet) -> dict:
+    """The hip joint centres (side → (n, 3) m) for a pelvis path: what a pelvis-height refit
+    needs of the body, without posing the rest of it (the same values as
+    :func:`body_kinematics` gives)."""
+    R_p, origin_p, _ = _pelvis_pose(t, p, pelvis_xy, pelvis_z)
+    return {side: apply(R_p, origin_p, geo.hjc[side]).v for side in ("left", "right")}
+
+
+def body_kinematics(t: J.Jet, p: WalkerParams, geo: Geometry, pelvis_xy: J.Jet, feet: dict,
+                    pelvis_z: J.Jet, strict: bool = True) -> Kinematics:
+    """All segment poses for a given pelvis path (the solve provides it)."""
+    w = 2 * np.pi / p.stride_time
+    R_p, origin_p, (tilt, obl, yaw) = _pelvis_pose(t, p, pelvis_xy, pelvis_z)
     R, O = {"pelvis": R_p}, {"pelvis": origin_p}
     reach = 0.0
     # trunk: lean 4°, counter-rotation, small lateral flexion; head keeps nearly level
@@ -750,18 +766,19 @@ def _knee_target(s: np.ndarray) -> np.ndarray:
     return ys[i] + (ys[i + 1] - ys[i]) * u * u * (3.0 - 2.0 * u)
 
 
-def _pelvis_height_target(kin: Kinematics, p: WalkerParams, geo: Geometry,
+def _pelvis_height_target(hips: dict, feet: dict, p: WalkerParams, geo: Geometry,
                           z_now: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Pelvis heights (n,) that give the legs bearing the body their target knee flexion
     (weighted by their share of the load, so it passes smoothly from one leg to the other in
     double support), and the highest pelvis (n,) at which every leg still reaches its ankle
     with :data:`KNEE_FLOOR_DEG` of flexion in stance and :data:`SWING_KNEE_FLOOR_DEG` in swing
-    (hip positions and orientations as in ``kin``; heights move the whole body)."""
+    (``hips``: side → hip centres (n, 3) with the pelvis origin at height ``z_now``; heights
+    move the whole body)."""
     cap = np.full(z_now.shape, np.inf)
     hz = {}
-    for side, sg in (("left", "_l"), ("right", "_r")):
-        fp = kin.feet[side]
-        hip = kin.origin["thigh" + sg].v
+    for side in ("left", "right"):
+        fp = feet[side]
+        hip = hips[side]
         ank = fp.ankle.v
         dxy2 = np.sum((hip[:, :2] - ank[:, :2]) ** 2, axis=1)
         off = hip[:, 2] - z_now                                  # hip below the pelvis origin
@@ -770,7 +787,7 @@ def _pelvis_height_target(kin: Kinematics, p: WalkerParams, geo: Geometry,
             return ank[:, 2] + np.sqrt(np.maximum(reach ** 2 - dxy2, 1e-4)) - off
         cap = np.minimum(cap, height(_reach(geo, np.where(fp.in_stance, KNEE_FLOOR_DEG, SWING_KNEE_FLOOR_DEG))))
         hz[side] = height(_reach(geo, _knee_target(np.nan_to_num(fp.stance_s, nan=1.0))))
-    w_l = _weight_shift(p, kin.feet)
+    w_l = _weight_shift(p, feet)
     return w_l * hz["left"] + (1.0 - w_l) * hz["right"], cap
 
 
@@ -863,11 +880,13 @@ def generate_walk(p: WalkerParams, *, duration: float, rate: float, t0: float = 
         z = z - drop
         return body_kinematics(t, p, geo, xy, feet, _trig_grid(z, period), strict=False), z
 
+    slip_ramp = None                # the slip's share the feet were last computed with
     for it in range(n_it):
         ramp = float(np.clip((it - 2) / 4, 0.0, 1.0)) if special else 1.0
         ext = ramp * ext_full
-        if slip is not None:        # continuation: the slip grows to its full distance
+        if slip is not None and ramp != slip_ramp:   # continuation: the slip grows to its full distance
             feet = _feet(t, p, geo, x_start=x_start, t0=t0, slip=replace(slip, distance=ramp * slip.distance))
+            slip_ramp = ramp
         xs = _trig_grid(x - v * (tg - t0), period) + J.Jet(v * (tg - t0), np.full(n_grid, v), np.zeros(n_grid))
         ys = _trig_grid(y, period)
         xy = J.stack([xs, ys], -1)
@@ -875,8 +894,8 @@ def generate_walk(p: WalkerParams, *, duration: float, rate: float, t0: float = 
             kin = body_kinematics(t, p, geo, xy, feet, _trig_grid(z, period), strict=False)
         else:
             if it in refit:
-                kin = body_kinematics(t, p, geo, xy, feet, _trig_grid(z, period), strict=False)
-                target, cap = _pelvis_height_target(kin, p, geo, kin.origin["pelvis"].v[:, 2])
+                zj = _trig_grid(z, period)
+                target, cap = _pelvis_height_target(_hips(t, p, geo, xy, zj), feet, p, geo, zj.v)
                 z_fit = _fit_pelvis_height(target, cap, period, PELVIS_Z_SMOOTHING)
                 z = z + RELAX * (z_fit - z)        # part-way: the horizontal path follows
             kin, z = within_reach(xy, z)
