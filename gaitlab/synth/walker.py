@@ -507,41 +507,51 @@ def _reach(geo: Geometry, knee_deg):
     return np.sqrt(L1 ** 2 + L2 ** 2 + 2 * L1 * L2 * np.cos(np.deg2rad(knee_deg)))
 
 
-def _pelvis_pose(t: J.Jet, p: WalkerParams, pelvis_xy: J.Jet, pelvis_z: J.Jet):
-    """The pelvis's rotation (n, 3, 3) and origin (n, 3), as Jets, and its tilt, obliquity and
-    rotation angles (the trunk and head follow them)."""
+def upper_rotations(t: J.Jet, p: WalkerParams) -> dict:
+    """The rotations (segment → Jet (n, 3, 3)) of the pelvis, trunk, head and arms: prescribed
+    functions of time that do not depend on the pelvis path, so a solve computes them once."""
     w = 2 * np.pi / p.stride_time
     # pelvis: anterior tilt 10° ± 2°, obliquity ±4°, rotation ±4° (right-side phase = left + π)
     tilt = J.fourier(t, w, [np.deg2rad(10.0), (0.0, 0.0), (np.deg2rad(2.0), 0.0)])
     obl = J.fourier(t, w, [0.0, (0.0, np.deg2rad(-4.0))])
     yaw = J.fourier(t, w, [0.0, (np.deg2rad(4.0), 0.0)])
     R_p = cardan("zxy", yaw, obl, tilt)
-    origin_p = J.stack([pelvis_xy[..., 0], pelvis_xy[..., 1], pelvis_z], -1)
-    return R_p, origin_p, (tilt, obl, yaw)
+    # trunk: lean 4°, counter-rotation, small lateral flexion; head keeps nearly level
+    R_t = J.matmul(R_p, cardan("zxy", -1.3 * yaw, -0.5 * obl, -0.4 * tilt + np.deg2rad(-2.0)))
+    R_h = J.matmul(R_t, cardan("zxy", 0.6 * yaw, 0.3 * obl, J.const(np.full(t.shape, np.deg2rad(-2.0)))))
+    R = {"pelvis": R_p, "trunk": R_t, "head": R_h}
+    for side, sg in (("left", "_l"), ("right", "_r")):
+        ph = 0.0 if side == "left" else np.pi
+        # arms swing opposite to the ipsilateral leg: shoulder flexion 8° ± 18°, elbow 25° ± 12°
+        flex = J.fourier(t + ph / w, w, [np.deg2rad(-8.0), (np.deg2rad(-18.0), 0.0)])
+        abd = J.const(np.full(t.shape, np.deg2rad(6.0) * (1 if side == "left" else -1)))
+        R_ua = J.matmul(R_t, cardan("yxz", flex, abd, J.const(np.zeros(t.shape))))
+        elbow = J.fourier(t + ph / w, w, [np.deg2rad(-25.0), (np.deg2rad(-12.0), 0.0)])
+        R["upper_arm" + sg] = R_ua
+        R["forearm" + sg] = J.matmul(R_ua, rot("y", elbow))
+    return R
 
 
-def _hips(t: J.Jet, p: WalkerParams, geo: Geometry, pelvis_xy: J.Jet, pelvis_z: J.Jet) -> dict:
-    """The hip joint centres (side → (n, 3) m) for a pelvis path: what a pelvis-height refit
-    needs of the body, without posing the rest of it (the same values as
+def _hips(R_p: J.Jet, geo: Geometry, pelvis_xy: J.Jet, pelvis_z: J.Jet) -> dict:
+    """The hip joint centres (side → (n, 3) m) for a pelvis path and rotation: what a
+    pelvis-height refit needs of the body, without posing the rest of it (the same values as
     :func:`body_kinematics` gives)."""
-    R_p, origin_p, _ = _pelvis_pose(t, p, pelvis_xy, pelvis_z)
+    origin_p = J.stack([pelvis_xy[..., 0], pelvis_xy[..., 1], pelvis_z], -1)
     return {side: apply(R_p, origin_p, geo.hjc[side]).v for side in ("left", "right")}
 
 
 def body_kinematics(t: J.Jet, p: WalkerParams, geo: Geometry, pelvis_xy: J.Jet, feet: dict,
-                    pelvis_z: J.Jet, strict: bool = True) -> Kinematics:
-    """All segment poses for a given pelvis path (the solve provides it)."""
-    w = 2 * np.pi / p.stride_time
-    R_p, origin_p, (tilt, obl, yaw) = _pelvis_pose(t, p, pelvis_xy, pelvis_z)
-    R, O = {"pelvis": R_p}, {"pelvis": origin_p}
+                    pelvis_z: J.Jet, strict: bool = True, rotations: dict | None = None) -> Kinematics:
+    """All segment poses for a given pelvis path (the solve provides it); ``rotations``: those of
+    :func:`upper_rotations` at ``t``, if already computed."""
+    R = dict(upper_rotations(t, p) if rotations is None else rotations)
+    R_p, R_t = R["pelvis"], R["trunk"]
+    origin_p = J.stack([pelvis_xy[..., 0], pelvis_xy[..., 1], pelvis_z], -1)
+    O = {"pelvis": origin_p}
     reach = 0.0
-    # trunk: lean 4°, counter-rotation, small lateral flexion; head keeps nearly level
-    R_t = J.matmul(R_p, cardan("zxy", -1.3 * yaw, -0.5 * obl, -0.4 * tilt + np.deg2rad(-2.0)))
-    R["trunk"], O["trunk"] = R_t, apply(R_p, origin_p, geo.lumbar)
-    R_h = J.matmul(R_t, cardan("zxy", 0.6 * yaw, 0.3 * obl, J.const(np.full(t.shape, np.deg2rad(-2.0)))))
-    R["head"], O["head"] = R_h, apply(R_t, O["trunk"], geo.neck)
+    O["trunk"] = apply(R_p, origin_p, geo.lumbar)
+    O["head"] = apply(R_t, O["trunk"], geo.neck)
     for side, sg in (("left", "_l"), ("right", "_r")):
-        ph = 0.0 if side == "left" else np.pi
         fp = feet[side]
         hip = apply(R_p, origin_p, geo.hjc[side])
         R_th, R_sh, knee, ell = leg_ik(hip, fp.ankle, fp.R, geo.lengths["thigh"], geo.lengths["shank"],
@@ -551,15 +561,9 @@ def body_kinematics(t: J.Jet, p: WalkerParams, geo: Geometry, pelvis_xy: J.Jet, 
         R["shank" + sg], O["shank" + sg] = R_sh, knee
         R["foot" + sg], O["foot" + sg] = fp.R, fp.ankle
         R["toes" + sg], O["toes" + sg] = fp.R_toes, fp.mtp
-        # arms swing opposite to the ipsilateral leg: shoulder flexion 8° ± 18°, elbow 25° ± 12°
-        flex = J.fourier(t + ph / w, w, [np.deg2rad(-8.0), (np.deg2rad(-18.0), 0.0)])
-        abd = J.const(np.full(t.shape, np.deg2rad(6.0) * (1 if side == "left" else -1)))
-        R_ua = J.matmul(R_t, cardan("yxz", flex, abd, J.const(np.zeros(t.shape))))
         sh = apply(R_t, O["trunk"], geo.shoulder[side])
-        R["upper_arm" + sg], O["upper_arm" + sg] = R_ua, sh
-        elbow = J.fourier(t + ph / w, w, [np.deg2rad(-25.0), (np.deg2rad(-12.0), 0.0)])
-        R["forearm" + sg] = J.matmul(R_ua, rot("y", elbow))
-        O["forearm" + sg] = apply(R_ua, sh, [0, 0, -geo.lengths["upper_arm"]])
+        O["upper_arm" + sg] = sh
+        O["forearm" + sg] = apply(R["upper_arm" + sg], sh, [0, 0, -geo.lengths["upper_arm"]])
     return Kinematics(R=R, origin=O, feet=feet, reach_max=reach)
 
 
@@ -587,14 +591,17 @@ def angular(R: J.Jet):
 
 
 def dynamics(kin: Kinematics, params: dict, mass: float, ext_force: np.ndarray,
-             ext_point: np.ndarray | None) -> Dynamics:
+             ext_point: np.ndarray | None, known: dict | None = None) -> Dynamics:
+    """Whole-body dynamics of posed segments; ``known``: segment → (ω, α) already computed
+    (by :func:`angular`) for segments whose rotation is known in advance."""
     seg_com, omega, alpha = {}, {}, {}
     total = None
+    known = known or {}
     for name in SEGMENTS:
         sp = params[name]
         c = apply(kin.R[name], kin.origin[name], sp.com)
         seg_com[name] = c
-        omega[name], alpha[name] = angular(kin.R[name])
+        omega[name], alpha[name] = known[name] if name in known else angular(kin.R[name])
         total = c * sp.mass if total is None else total + c * sp.mass
     com = total * (1.0 / mass)
     H = np.zeros(com.shape)
@@ -621,14 +628,55 @@ def dynamics(kin: Kinematics, params: dict, mass: float, ext_force: np.ndarray,
 
 # ------------------------------------------------------------------------------ the solve
 
-def _spectral_d2(n: int, period: float) -> np.ndarray:
-    """Second-derivative matrix of the periodic trigonometric interpolant on n points."""
-    k = np.fft.fftfreq(n, d=1.0 / n)
+def _solve_pelvis(beta: np.ndarray, b: np.ndarray, period: float) -> np.ndarray:
+    """x (n, q) with (I − diag(β) D₂) x = b, D₂ the second derivative of the periodic
+    trigonometric interpolant on n points over ``period`` (Nyquist term dropped), β (n,) > 0.
+
+    Divided by β the system is symmetric positive definite, diag(1/β) + L with L = −D₂
+    diagonal in Fourier space, so it is solved by conjugate gradients preconditioned with
+    (mean(1/β) + L)⁻¹, two FFTs a step (κ ≤ max β / min β, about 2 in walking: ~15 steps to a
+    residual of 1e-13), instead of factorising the dense n × n matrix (n³/3: 0.05 s at
+    n = 828, each iteration of the solve). With some β ≤ 0 (no load), or if the iteration
+    stalls, the dense system is solved.
+    """
+    n = len(beta)
+    k = np.arange(n // 2 + 1)
+    w2 = (2 * np.pi * k / period) ** 2
     if n % 2 == 0:
-        k[n // 2] = 0.0                              # drop the Nyquist term: keep it real
-    eig = -(2 * np.pi * k / period) ** 2
-    eye = np.eye(n)
-    return np.real(np.fft.ifft(eig[:, None] * np.fft.fft(eye, axis=0), axis=0))
+        w2[-1] = 0.0                                  # the Nyquist term is dropped
+    w2 = w2[:, None]
+
+    def L(x):
+        return np.fft.irfft(w2 * np.fft.rfft(x, axis=0), n=n, axis=0)
+
+    if np.all(beta > 0):
+        ib = (1.0 / beta)[:, None]
+        c = float(ib.mean())
+
+        def precond(r):
+            return np.fft.irfft(np.fft.rfft(r, axis=0) / (c + w2), n=n, axis=0)
+
+        rhs = b * ib
+        scale = np.linalg.norm(rhs, axis=0)
+        scale[scale == 0] = 1.0
+        x = precond(rhs)
+        r = rhs - (ib * x + L(x))
+        z = precond(r)
+        d = z
+        rz = np.sum(r * z, axis=0)
+        for _ in range(200):
+            Ad = ib * d + L(d)
+            alpha = rz / np.sum(d * Ad, axis=0)
+            x = x + alpha * d
+            r = r - alpha * Ad
+            if np.max(np.linalg.norm(r, axis=0) / scale) < 1e-13:
+                return x
+            z = precond(r)
+            rz_new = np.sum(r * z, axis=0)
+            d = z + (rz_new / rz) * d
+            rz = rz_new
+    D2 = -L(np.eye(n))
+    return np.linalg.solve(np.eye(n) - beta[:, None] * D2, b)
 
 
 def _trig_coefficients(values: np.ndarray, period: float):
@@ -857,7 +905,6 @@ def generate_walk(p: WalkerParams, *, duration: float, rate: float, t0: float = 
     x = v * (tg - t0) + np.nanmean(cops) + 0.05
     y = np.zeros(n_grid)
     z = 0.9 * standing_height(geo) - 0.008 * p.height * np.cos(2 * (2 * np.pi / T) * (tg - t0))
-    D2 = _spectral_d2(n_grid, period)
     ext_full = pull.at(tg) if pull is not None else np.zeros((n_grid, 3))
     special = pull is not None or slip is not None
     # pelvis heights are refitted on these iterations (after the horizontal path has settled,
@@ -869,7 +916,7 @@ def generate_walk(p: WalkerParams, *, duration: float, rate: float, t0: float = 
     def within_reach(xy, z):
         """Kinematics, with the pelvis lowered (uniformly) as far as needed for no leg to be
         straighter than the floor allows: the least Δz with |hip − Δz ẑ − ankle| ≤ floor."""
-        kin = body_kinematics(t, p, geo, xy, feet, _trig_grid(z, period), strict=False)
+        kin = body_kinematics(t, p, geo, xy, feet, _trig_grid(z, period), strict=False, rotations=rots)
         if kin.reach_max <= floor:
             return kin, z
         drop = 0.0
@@ -878,9 +925,11 @@ def generate_walk(p: WalkerParams, *, duration: float, rate: float, t0: float = 
             dxy2 = np.minimum(d[:, 0] ** 2 + d[:, 1] ** 2, floor ** 2)
             drop = max(drop, float(np.max(d[:, 2] - np.sqrt(floor ** 2 - dxy2))))
         z = z - drop
-        return body_kinematics(t, p, geo, xy, feet, _trig_grid(z, period), strict=False), z
+        return body_kinematics(t, p, geo, xy, feet, _trig_grid(z, period), strict=False, rotations=rots), z
 
     slip_ramp = None                # the slip's share the feet were last computed with
+    rots = upper_rotations(t, p)   # the same on every iteration
+    known = {name: angular(R) for name, R in rots.items()}
     for it in range(n_it):
         ramp = float(np.clip((it - 2) / 4, 0.0, 1.0)) if special else 1.0
         ext = ramp * ext_full
@@ -891,23 +940,22 @@ def generate_walk(p: WalkerParams, *, duration: float, rate: float, t0: float = 
         ys = _trig_grid(y, period)
         xy = J.stack([xs, ys], -1)
         if it < min(refit):
-            kin = body_kinematics(t, p, geo, xy, feet, _trig_grid(z, period), strict=False)
+            kin = body_kinematics(t, p, geo, xy, feet, _trig_grid(z, period), strict=False, rotations=rots)
         else:
             if it in refit:
                 zj = _trig_grid(z, period)
-                target, cap = _pelvis_height_target(_hips(t, p, geo, xy, zj), feet, p, geo, zj.v)
+                target, cap = _pelvis_height_target(_hips(rots["pelvis"], geo, xy, zj), feet, p, geo, zj.v)
                 z_fit = _fit_pelvis_height(target, cap, period, PELVIS_Z_SMOOTHING)
                 z = z + RELAX * (z_fit - z)        # part-way: the horizontal path follows
             kin, z = within_reach(xy, z)
         point = apply(kin.R["trunk"], kin.origin["trunk"], pull.point).v if pull is not None else None
-        dyn = dynamics(kin, params, mass, ext, point)
+        dyn = dynamics(kin, params, mass, ext, point, known=known)
         f, c, tq, wl, delta, nominal = _loads(tg, p, feet, dyn)
         com = dyn.com
         cxy = com.v[:, :2] - np.column_stack([xs.v, ys.v])
         cdd = com.dd[:, :2] - np.column_stack([xs.dd, ys.dd])
         fz = dyn.F[:, 2]
         beta = com.v[:, 2] * mass / fz
-        A = np.eye(n_grid) - beta[:, None] * D2
         target = nominal.copy()
         if pull is not None:        # the share of the pull's COP displacement the ankles allow
             M_ext = dyn.dH - dyn.M_req
@@ -917,7 +965,7 @@ def generate_walk(p: WalkerParams, *, duration: float, rate: float, t0: float = 
         rhs_y = target[:, 1] - cxy[:, 1] + beta * cdd[:, 1] - com.v[:, 2] * ext[:, 1] / fz - dyn.M_req[:, 0] / fz
         lin = v * (tg - t0)
         # (I − β D2) x̃ = rhs − v t  (the linear ramp has no second derivative)
-        sol = np.linalg.solve(A, np.column_stack([rhs_x - lin, rhs_y]))
+        sol = _solve_pelvis(beta, np.column_stack([rhs_x - lin, rhs_y]), period)
         x, y = sol[:, 0] + lin, sol[:, 1]
     # the last horizontal update moved the hips a little: keep every leg within reach
     xs = _trig_grid(x - v * (tg - t0), period) + J.Jet(v * (tg - t0), np.full(n_grid, v), np.zeros(n_grid))
