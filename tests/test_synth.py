@@ -288,3 +288,27 @@ def test_truth_metrics_match_the_pipeline(overground, tmp_path):
             assert abs(got[key] - float(r["value"])) <= 1e-3 + 1e-6 * abs(float(r["value"])), key
             checked += 1
     assert checked >= 30
+
+
+@pytest.mark.parametrize("n", [103, 828, 101])
+def test_pelvis_solve_matches_the_dense_system(n):
+    """The walker's pelvis solve, (I − diag(β) D₂) x = b by preconditioned conjugate gradients,
+    against the dense system built here from the definition of D₂ (the second derivative of the
+    periodic trigonometric interpolant, Nyquist term dropped: D₂ applied to each unit vector in
+    Fourier space). β varies as the walker's does (±40 %: the vertical force between 0.7 and
+    1.4 body weights), and with β ≤ 0 at one point the dense fallback must give the same answer.
+    Tolerance 1e-10 relative: a direct solve of these systems (condition number ~1e4 at n =
+    828) is exact to about 1e-12."""
+    from gaitlab.synth.walker import _solve_pelvis
+    period = n / 100.0
+    k = np.fft.fftfreq(n, d=1.0 / n)
+    if n % 2 == 0:
+        k[n // 2] = 0.0
+    D2 = np.real(np.fft.ifft(-(2 * np.pi * k / period)[:, None] ** 2 * np.fft.fft(np.eye(n), axis=0), axis=0))
+    rng = np.random.default_rng(n)
+    beta = 0.095 * (1 + 0.4 * np.sin(np.linspace(0, 4 * np.pi * period, n)) + 0.05 * rng.random(n))
+    b = np.cumsum(rng.normal(size=(n, 2)), axis=0) * 0.01
+    for bt in (beta, np.where(np.arange(n) == n // 3, -0.01, beta)):
+        x = _solve_pelvis(bt, b, period)
+        exact = np.linalg.solve(np.eye(n) - bt[:, None] * D2, b)
+        assert np.abs(x - exact).max() <= 1e-10 * np.abs(exact).max()
