@@ -225,7 +225,8 @@ def test_markers_in_files_match_truth(overground):
 
 
 def test_walker_looks_like_walking(overground):
-    """Speed 1.2–1.4 m/s, cadence 100–120 steps/min, step width ~0.1 m, arm swing, peak Fz."""
+    """Speed 1.2–1.4 m/s, cadence 100–120 steps/min, step width ~0.1 m, arm swing, the phases of
+    pelvic rotation, obliquity and arm swing, peak Fz."""
     meta = _meta(overground)
     z = _truth(overground, "walk01")
     strikes_l = z["event_left_foot_strike"]
@@ -243,9 +244,25 @@ def test_walker_looks_like_walking(overground):
     rel = np.einsum("nji,njk->nik", z["R"][:, tr], z["R"][:, ua])
     swing = np.degrees(np.ptp(np.arctan2(rel[:, 0, 2], rel[:, 2, 2])))
     assert swing > 20
+    # phases as in people (Perry & Burnfield; the Schwartz 2008 pelvis norms): at each heel
+    # strike the leading side of the pelvis is forward and that side's arm is back; through
+    # single support the stance side of the pelvis is higher (the swing side drops)
+    o = {name: z["origin"][:, SEGMENTS.index(name)] for name in
+         ("thigh_l", "thigh_r", "upper_arm_l", "upper_arm_r", "forearm_l", "forearm_r")}
+    for side, other in (("l", "r"), ("r", "l")):
+        strikes = z[f"event_{'left' if side == 'l' else 'right'}_foot_strike"]
+        strikes = strikes[(strikes >= t[0]) & (strikes <= t[-1])]
+        i = np.searchsorted(t, strikes)
+        assert len(i) >= 2
+        assert (o[f"thigh_{side}"][i, 0] > o[f"thigh_{other}"][i, 0] + 0.005).all()
+        assert (o[f"forearm_{side}"][i, 0] < o[f"upper_arm_{side}"][i, 0]).all()
+        assert (o[f"forearm_{other}"][i, 0] > o[f"upper_arm_{other}"][i, 0]).all()
+        for a, b in zip(strikes[:-1], strikes[1:]):
+            ss = (t >= a + 0.15 * (b - a)) & (t <= a + 0.4 * (b - a))
+            assert (o[f"thigh_{side}"][ss, 2] > o[f"thigh_{other}"][ss, 2]).mean() > 0.9
     bw = meta["subject"]["mass_kg"] * G
     peak = (z["foot_force_left"][:, 2].max()) / bw
-    assert 1.0 < peak < 1.45          # 1.33 BW at 1.20 m/s (people: 1.1-1.3)
+    assert 1.0 < peak < 1.45          # 1.27 BW at 1.20 m/s (people: 1.1-1.3)
 
 
 def test_perturbation_and_slip(overground):

@@ -511,18 +511,21 @@ def upper_rotations(t: J.Jet, p: WalkerParams) -> dict:
     """The rotations (segment → Jet (n, 3, 3)) of the pelvis, trunk, head and arms: prescribed
     functions of time that do not depend on the pelvis path, so a solve computes them once."""
     w = 2 * np.pi / p.stride_time
-    # pelvis: anterior tilt 10° ± 2°, obliquity ±4°, rotation ±4° (right-side phase = left + π)
+    # pelvis (the left heel strikes at t = 0): anterior tilt 10° ± 2°; obliquity ±4°, the side
+    # in stance higher through single support (the swing side drops), left side up at 25 %;
+    # rotation ±4°, the leading side forward at its heel strike (left forward at 0 %)
     tilt = J.fourier(t, w, [np.deg2rad(10.0), (0.0, 0.0), (np.deg2rad(2.0), 0.0)])
-    obl = J.fourier(t, w, [0.0, (0.0, np.deg2rad(-4.0))])
-    yaw = J.fourier(t, w, [0.0, (np.deg2rad(4.0), 0.0)])
+    obl = J.fourier(t, w, [0.0, (0.0, np.deg2rad(4.0))])
+    yaw = J.fourier(t, w, [0.0, (np.deg2rad(-4.0), 0.0)])
     R_p = cardan("zxy", yaw, obl, tilt)
     # trunk: lean 4°, counter-rotation, small lateral flexion; head keeps nearly level
     R_t = J.matmul(R_p, cardan("zxy", -1.3 * yaw, -0.5 * obl, -0.4 * tilt + np.deg2rad(-2.0)))
     R_h = J.matmul(R_t, cardan("zxy", 0.6 * yaw, 0.3 * obl, J.const(np.full(t.shape, np.deg2rad(-2.0)))))
     R = {"pelvis": R_p, "trunk": R_t, "head": R_h}
     for side, sg in (("left", "_l"), ("right", "_r")):
-        ph = 0.0 if side == "left" else np.pi
-        # arms swing opposite to the ipsilateral leg: shoulder flexion 8° ± 18°, elbow 25° ± 12°
+        ph = np.pi if side == "left" else 0.0
+        # arms swing opposite to the ipsilateral leg (the left arm back at the left heel strike):
+        # shoulder flexion 8° ± 18°, elbow 25° ± 12°, most flexed with the arm forward
         flex = J.fourier(t + ph / w, w, [np.deg2rad(-8.0), (np.deg2rad(-18.0), 0.0)])
         abd = J.const(np.full(t.shape, np.deg2rad(6.0) * (1 if side == "left" else -1)))
         R_ua = J.matmul(R_t, cardan("yxz", flex, abd, J.const(np.zeros(t.shape))))
