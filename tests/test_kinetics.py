@@ -107,12 +107,13 @@ def _stance_moments(jl, z, meta, cutoff):
 def test_peak_moments_with_default_noise(session, truth):
     """Default marker and plate noise, kinetics cut-off 15 Hz for markers and plates alike:
     peak sagittal ankle, knee and hip moments over stance within 5 % of the truth (the issue's
-    figure and criterion; measured on this seed: hip ≤ 0.8 %, knee ≤ 4.8 %, ankle ≤ 1.6 %), and
+    figure and criterion; measured on this seed: hip ≤ 1.7 %, knee ≤ 4.7 %, ankle ≤ 1.2 %), and
     within 5 % of the truth low-passed at the same 15 Hz (the pipeline's own error, from noise
-    and estimation). Over seeds 3–8 (54 peaks) the raw errors are hip −1.6…+7.8 %, knee
-    −5.1…+4.0 %, ankle −1.8…−0.8 %: two peaks are over 5 % (seed 5's hip, 7.8 %; seed 7's
-    knee, −5.1 %), by noise and estimation rather than the filter (against the truth low-passed
-    alike: 6.5 % and −4.4 %), so the issue stays open (note).
+    and estimation). Over seeds 3–26 (216 peaks) the raw errors are hip −4.6…+7.6 %, knee
+    −6.7…+5.1 %, ankle −1.2…−0.5 %: five peaks are over 5 % (seeds 15, 19 and 25's hips, 7.6,
+    5.1 and 6.5 %; seeds 16 and 23's knees, −6.7 and +5.1 %), by noise and estimation rather
+    than the filter (against the truth low-passed alike they are as far off), so the issue
+    stays open (note).
     Lower cut-offs lose the knee's peak (10 Hz: −6…−10 %; the walker's stance moments
     oscillate at ~7 Hz), higher ones let the noise in (20 Hz: hip up to 15 %)."""
     z, meta = truth
