@@ -9,15 +9,18 @@ so velocities and accelerations are exact):
    elevation follow septic Hermite curves from the toe-off state to the next heel-strike state
    (value, velocity, acceleration, jerk), so the path is C3 through both events, with an
    early-swing lift, lead and toe-up pitch and a late-swing lag (:data:`LATE_LAG`).
-2. Pelvis. Prescribed orientation (tilt, obliquity, rotation). Its horizontal path is solved
-   on a periodic grid so that the whole-body centre of pressure follows the force-weighted
-   nominal heel-to-toe path of the feet in contact (the COP lies under the stance foot by
-   construction). Its height is fitted, as the horizontal path converges, so that the legs
+2. Pelvis. Prescribed orientation (tilt, obliquity, rotation, in people's phases: the stance
+   side higher through single support, the leading side forward at heel strike). Its
+   horizontal path is solved on a periodic grid, by conjugate gradients in Fourier space
+   (:func:`_solve_pelvis`), so that the whole-body centre of pressure follows the
+   force-weighted nominal heel-to-toe path of the feet in contact (the COP lies under the
+   stance foot by construction). Its height is fitted, as the horizontal path converges, so that the legs
    bearing the body follow a normal stance knee pattern (:data:`KNEE_TARGET`), smoothed and
    kept low enough for every leg to reach its foot.
 3. Legs by inverse kinematics from the hip joint centres to the ankles (knee a hinge, in the
    plane of the hip–ankle line and the foot's forward axis); trunk, head and arms by
-   prescribed joint rotations.
+   prescribed joint rotations (:func:`upper_rotations`: the trunk counter-rotates against the
+   pelvis, each arm swings against its own leg).
 4. Ground reactions from the whole-body dynamics: F = Σ mᵢ(aᵢ + g ẑ) − F_ext, and the moment
    about the COM from dH/dt. They are shared between the feet in double support by the weight
    shift G(t) (0 at heel strike, 1 at the other foot's toe off; see :func:`_loads`). The net
