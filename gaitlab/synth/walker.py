@@ -14,9 +14,9 @@ so velocities and accelerations are exact):
    horizontal path is solved on a periodic grid, by conjugate gradients in Fourier space
    (:func:`_solve_pelvis`), so that the whole-body centre of pressure follows the
    force-weighted nominal heel-to-toe path of the feet in contact (the COP lies under the
-   stance foot by construction). Its height is fitted, as the horizontal path converges, so that the legs
-   bearing the body follow a normal stance knee pattern (:data:`KNEE_TARGET`), smoothed and
-   kept low enough for every leg to reach its foot.
+   stance foot by construction). Its height is fitted, as the horizontal path converges, so
+   that the legs bearing the body follow a normal stance knee pattern (:data:`KNEE_TARGET`),
+   smoothed and kept low enough for every leg to reach its foot.
 3. Legs by inverse kinematics from the hip joint centres to the ankles (knee a hinge, in the
    plane of the hip–ankle line and the foot's forward axis); trunk, head and arms by
    prescribed joint rotations (:func:`upper_rotations`: the trunk counter-rotates against the
