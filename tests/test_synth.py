@@ -265,6 +265,45 @@ def test_walker_looks_like_walking(overground):
     assert 1.0 < peak < 1.45          # 1.27 BW at 1.20 m/s (people: 1.1-1.3)
 
 
+def _sagittal_angles(z, side: str):
+    """Knee flexion and ankle dorsiflexion (deg, (n,)) of one side from the truth's segment
+    rotations: the angle between the thigh's and shank's long axes, and the foot's forward axis
+    against the shank's perpendicular, both in the shank's sagittal plane."""
+    R = z["R"]
+    th, sh, ft = (R[:, SEGMENTS.index(f"{s}_{side}")] for s in ("thigh", "shank", "foot"))
+    # each in the shank frame: x anterior, z proximal
+    zt = np.einsum("nji,nj->ni", sh, th[:, :, 2])
+    xf = np.einsum("nji,nj->ni", sh, ft[:, :, 0])
+    knee = np.degrees(np.arctan2(-zt[:, 0], zt[:, 2]))
+    ankle = np.degrees(np.arctan2(xf[:, 2], xf[:, 0]))
+    return knee, ankle
+
+
+@pytest.mark.xfail(strict=True, reason=(
+    "the walker's swing is not yet like people's: the knee is ~20° at heel strike (people ~5°) "
+    "and the ankle reaches ~39° of dorsiflexion in late swing (people 0–5°), because the heel "
+    "rocker's roll at contact makes the swing foot overshoot its pitch (note of stop 16)"))
+def test_walker_swing_ends_like_walking(overground):
+    """Terminal swing as in people (Perry & Burnfield): knee within 10° of extension at heel
+    strike, ankle dorsiflexion under 15° through the last quarter of swing (people: ~5° and
+    0–5°; the bounds leave room for the walker's own style)."""
+    z = _truth(overground, "walk01")
+    t = z["time"]
+    for side, name in (("l", "left"), ("r", "right")):
+        knee, ankle = _sagittal_angles(z, side)
+        strikes = z[f"event_{name}_foot_strike"]
+        strikes = strikes[(strikes >= t[0]) & (strikes <= t[-1])]
+        offs = z[f"event_{name}_foot_off"]
+        i = np.searchsorted(t, strikes)
+        print(side, "knee at heel strike", np.round(knee[i], 1))
+        assert (knee[i] < 10).all()
+        for a in strikes[1:]:
+            off = offs[offs < a][-1]
+            late = (t >= a - 0.25 * (a - off)) & (t <= a)
+            print(side, "late-swing ankle max", round(float(ankle[late].max()), 1))
+            assert ankle[late].max() < 15
+
+
 def test_perturbation_and_slip(overground):
     meta = _meta(overground)
     z = _truth(overground, "perturbation")
