@@ -281,8 +281,10 @@ def _sagittal_angles(z, side: str):
 
 @pytest.mark.xfail(strict=True, reason=(
     "the walker's swing is not yet like people's: the knee is ~20° at heel strike (people ~5°) "
-    "and the ankle reaches ~39° of dorsiflexion in late swing (people 0–5°), because the heel "
-    "rocker's roll at contact makes the swing foot overshoot its pitch (note of stop 16)"))
+    "and the ankle reaches ~39° of dorsiflexion in late swing (people 0–5°): the heel rocker's "
+    "roll at contact (−430°/s) makes the swing foot overshoot its pitch to ~38°, and the trailing "
+    "leg, near full reach at the other heel strike, keeps the pelvis too low for the leading "
+    "knee to straighten (note of stop 16)"))
 def test_walker_swing_ends_like_walking(overground):
     """Terminal swing as in people (Perry & Burnfield): knee within 10° of extension at heel
     strike, ankle dorsiflexion under 15° through the last quarter of swing (people: ~5° and
