@@ -124,3 +124,18 @@ def test_pdf_fonts_standard_for_latin_pages_embedded_otherwise(tmp_path):
     assert any(name.startswith("DejaVuSans") and emb for name, emb in other[0].items()), other[0]
     text = "\n".join(t for _, t in pages)
     assert "Søren" in text and "±" in text and "N·m/kg" in text and "m²" in text
+
+
+def test_long_table_text_keeps_its_width_on_a_phone():
+    """A table cell of long text (a quality verdict's reason, a trial's error) is marked so that
+    on a narrow screen it keeps 16em and the table scrolls sideways, instead of the browser
+    squeezing that column to one word a line (seen at 390 px in headless Chromium); short text
+    and numbers are left to the table's own layout."""
+    from gaitlab.report import Report
+    why = "plate contacts left out (two feet, partly off, unsure)"
+    rep = Report("t")
+    rep.add_table("Data quality", ["trial", "item", "value", "why"], [["walk01", "plate_contacts_flagged", 1.0, why]])
+    page = rep.to_html()
+    assert f"<td class='long'>{why}</td>" in page
+    assert "<td>walk01</td>" in page and "<td>plate_contacts_flagged</td>" in page
+    assert re.search(r"@media \(max-width:600px\)\{td\.long\{min-width:16em\}\}", page)

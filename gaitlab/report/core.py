@@ -10,6 +10,8 @@ from pathlib import Path
 
 __all__ = ["Report"]
 
+#: the page's style. Tables scroll sideways in their box; on a phone a cell of long text
+#: (class "long", over 40 characters) keeps 16em, so that it is not squeezed to a word a line
 _CSS = """
 body{font-family:-apple-system,Segoe UI,Helvetica,Arial,sans-serif;margin:0 auto;max-width:1100px;
 padding:12px;color:#222;line-height:1.4}
@@ -21,6 +23,7 @@ td.num{text-align:right;font-variant-numeric:tabular-nums}
 .ok{color:#176b2c;font-weight:bold}.check{color:#a15c00;font-weight:bold}.bad{color:#b00020;font-weight:bold}
 figure{margin:.6em 0}figure img{max-width:100%;height:auto}figcaption{font-size:.85em;color:#555}
 p.note{font-size:.9em;color:#444}
+@media (max-width:600px){td.long{min-width:16em}}
 @media print{nav{display:none}h2{page-break-before:auto;page-break-after:avoid;break-after:avoid}figure,table{page-break-inside:avoid}}
 """
 
@@ -115,7 +118,8 @@ class Report:
                         cells = []
                         for v in r:
                             s_, num = _cell(v)
-                            cls = " class='num'" if num else (f" class='{s_}'" if s_ in ("ok", "check", "bad") else "")
+                            cls = (" class='num'" if num else f" class='{s_}'" if s_ in ("ok", "check", "bad")
+                                   else " class='long'" if len(s_) > 40 else "")
                             cells.append(f"<td{cls}>{e(s_)}</td>")
                         parts.append("<tr>" + "".join(cells) + "</tr>")
                     parts.append("</table></div>")
