@@ -130,7 +130,7 @@ def test_peak_moments_with_default_noise(session, truth):
     for key in moments:
         assert abs(raw[key]) < 0.05 and abs(errs[key]) < 0.05, (key, raw[key], errs[key])
     # the 6 Hz default: the stance curves follow the truth band-limited alike (r > 0.99, measured
-    # ≥ 0.998; against the raw truth, whose ~7 Hz oscillations 6 Hz cannot carry, r is 0.96-0.998)
+    # ≥ 0.997; against the raw truth, whose ~7 Hz oscillations 6 Hz cannot carry, r is 0.975-0.998)
     jl6, w6 = _stages(session / "walk01.c3d", cutoff_hz=None, mass=mass, sex=meta["subject"]["sex"])
     moments6 = _stance_moments(jl6, z, meta, w6.cutoff_hz)
     rs = {k: np.corrcoef(est, band)[0, 1] for k, (est, true, band) in moments6.items()}
