@@ -114,8 +114,8 @@ def test_peak_moments_with_default_noise(session, truth):
     5.1 and 6.5 %; seeds 16 and 23's knees, −6.7 and +5.1 %), by noise and estimation rather
     than the filter (against the truth low-passed alike they are as far off), so the issue
     stays open (note).
-    Lower cut-offs lose the knee's peak (10 Hz: −6…−10 %; the walker's stance moments
-    oscillate at ~7 Hz), higher ones let the noise in (20 Hz: hip up to 15 %)."""
+    Lower cut-offs lose the knee's peak (seeds 3–8 at 10 Hz: −5.8…−9.2 %; the walker's stance
+    moments oscillate at ~4–7 Hz), higher ones let the noise in (20 Hz: hip up to 10.7 %)."""
     z, meta = truth
     mass = meta["subject"]["mass_kg"]
     cut = 15.0
