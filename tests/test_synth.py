@@ -224,6 +224,14 @@ def test_markers_in_files_match_truth(overground):
     assert set(per_seg) == set(SEGMENTS) and min(len(v) for v in per_seg.values()) >= 3
 
 
+def _strikes(z, side: str):
+    """The truth's foot strikes of ``side`` within the record, and their sample indices."""
+    t = z["time"]
+    s = z[f"event_{side}_foot_strike"]
+    s = s[(s >= t[0]) & (s <= t[-1])]
+    return s, np.searchsorted(t, s)
+
+
 def test_walker_looks_like_walking(overground):
     """Speed 1.2–1.4 m/s, cadence 100–120 steps/min, step width ~0.1 m, arm swing, the phases of
     pelvic rotation, obliquity and arm swing, peak Fz."""
@@ -250,9 +258,7 @@ def test_walker_looks_like_walking(overground):
     o = {name: z["origin"][:, SEGMENTS.index(name)] for name in
          ("thigh_l", "thigh_r", "upper_arm_l", "upper_arm_r", "forearm_l", "forearm_r")}
     for side, other in (("l", "r"), ("r", "l")):
-        strikes = z[f"event_{'left' if side == 'l' else 'right'}_foot_strike"]
-        strikes = strikes[(strikes >= t[0]) & (strikes <= t[-1])]
-        i = np.searchsorted(t, strikes)
+        strikes, i = _strikes(z, "left" if side == "l" else "right")
         assert len(i) >= 2
         assert (o[f"thigh_{side}"][i, 0] > o[f"thigh_{other}"][i, 0] + 0.005).all()
         assert (o[f"forearm_{side}"][i, 0] < o[f"upper_arm_{side}"][i, 0]).all()
@@ -293,10 +299,8 @@ def test_walker_swing_ends_like_walking(overground):
     t = z["time"]
     for side, name in (("l", "left"), ("r", "right")):
         knee, ankle = _sagittal_angles(z, side)
-        strikes = z[f"event_{name}_foot_strike"]
-        strikes = strikes[(strikes >= t[0]) & (strikes <= t[-1])]
+        strikes, i = _strikes(z, name)
         offs = z[f"event_{name}_foot_off"]
-        i = np.searchsorted(t, strikes)
         print(side, "knee at heel strike", np.round(knee[i], 1))
         assert (knee[i] < 10).all()
         for a in strikes[1:]:

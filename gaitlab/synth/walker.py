@@ -918,6 +918,9 @@ def generate_walk(p: WalkerParams, *, duration: float, rate: float, t0: float = 
     refit = set(REFITS) | ({7, 8, 9} if special else set())
     n_it = max(refit) + 1 + settle
     floor = _reach(geo, KNEE_FLOOR_DEG - 1.0)
+    # the pelvis, trunk, head and arm rotations and their ω, α: the same on every iteration
+    rots = upper_rotations(t, p)
+    known = {name: angular(R) for name, R in rots.items()}
 
     def within_reach(xy, z):
         """Kinematics, with the pelvis lowered (uniformly) as far as needed for no leg to be
@@ -934,8 +937,6 @@ def generate_walk(p: WalkerParams, *, duration: float, rate: float, t0: float = 
         return body_kinematics(t, p, geo, xy, feet, _trig_grid(z, period), strict=False, rotations=rots), z
 
     slip_ramp = None                # the slip's share the feet were last computed with
-    rots = upper_rotations(t, p)   # the same on every iteration
-    known = {name: angular(R) for name, R in rots.items()}
     for it in range(n_it):
         ramp = float(np.clip((it - 2) / 4, 0.0, 1.0)) if special else 1.0
         ext = ramp * ext_full
