@@ -310,6 +310,54 @@ def test_walker_swing_ends_like_walking(overground):
             assert ankle[late].max() < 15
 
 
+#: Plug-in Gait's names of the Schwartz et al. (2008) moment bands, per joint
+_PIG_MOMENT = {"hip": "HipMoment", "knee": "KneeMoment", "ankle": "AnkleMoment"}
+
+
+def _truth_moment_cycles(z, meta, joint: str, side: str, percent: np.ndarray) -> np.ndarray:
+    """The walker's exact sagittal ``joint`` moment (N·m/kg, internal, in the JCS the pipeline
+    reports: extensor and plantarflexor positive), averaged over its whole cycles in the record
+    and sampled at ``percent`` of the cycle."""
+    from gaitlab.dynamics import jcs_moment
+    sg = side[0]
+    prox = {"hip": "pelvis", "knee": f"thigh_{sg}", "ankle": f"shank_{sg}"}[joint]
+    dist = {"hip": "thigh", "knee": "shank", "ankle": "foot"}[joint] + f"_{sg}"
+    R = z["R"]
+    m = jcs_moment(z[f"joint_moment_{joint}_{sg}"], R[:, SEGMENTS.index(prox)], R[:, SEGMENTS.index(dist)],
+                   joint=joint, side=side)[:, 0] / meta["subject"]["mass_kg"]
+    t = z["time"]
+    strikes, _ = _strikes(z, side)
+    cycles = [np.interp(a + percent / 100 * (b - a), t, m) for a, b in zip(strikes[:-1], strikes[1:])]
+    return np.mean(cycles, axis=0)
+
+
+@pytest.mark.xfail(strict=True, reason=(
+    "the walker's joint moments are not yet like people's: its swing leg flexes late and fast "
+    "(hip moment in swing to ±1.3 N·m/kg; the normative band there is −0.2…+0.5), the stance hip answers it, "
+    "and its ankle moment peaks at 2.4 N·m/kg (people 1.0–1.5): see the note of stop 17"))
+def test_walker_moments_look_like_walking(overground, data):
+    """The walker's exact sagittal hip, knee and ankle moments, mean over its cycles per side,
+    lie within the Schwartz et al. (2008) free-speed band (real, ``data/norms``) widened by
+    0.2 N·m/kg at 80 % or more of the band's 51 points. The widening allows for what differs
+    by model (Plug-in Gait's frames, segment parameters and foot) and for the walker's own
+    style; the 80 % lets a few points of the band's steepest stretches go, where a couple of
+    percent of timing moves a curve out. A real walker passes: gait-pig's Plug-in Gait moments
+    (gait-raw's subject, 1–2 cycles a side) are inside at 0.82–1.00 of the points. The walker
+    (seed 1, 1.25 m/s) is at 0.37 (hip), 0.69 (knee) and 0.65 (ankle), both sides."""
+    norms = json.loads((data / "norms" / "Schwartz2008.json").read_text())["Schwartz2008"]["Free"]
+    z, meta = _truth(overground, "walk01"), _meta(overground)
+    inside = {}
+    for joint, name in _PIG_MOMENT.items():
+        band = np.asarray(norms[name]["X"], float)
+        pct, lo, hi = band[:, 0], band[:, 1] * 1e-3, band[:, 2] * 1e-3      # N·mm/kg → N·m/kg
+        for side in ("left", "right"):
+            m = _truth_moment_cycles(z, meta, joint, side, pct)
+            inside[(joint, side)] = float(np.mean((m >= lo - 0.2) & (m <= hi + 0.2)))
+    print("share of the band's points inside it (widened by 0.2 N·m/kg):",
+          {f"{j} {s}": round(v, 2) for (j, s), v in inside.items()})
+    assert min(inside.values()) >= 0.8
+
+
 def test_perturbation_and_slip(overground):
     meta = _meta(overground)
     z = _truth(overground, "perturbation")
