@@ -113,7 +113,11 @@ def test_peak_moments_with_default_noise(session, truth):
     −6.7…+5.1 %, ankle −1.2…−0.5 %: five peaks are over 5 % (seeds 15, 19 and 25's hips, 7.6,
     5.1 and 6.5 %; seeds 16 and 23's knees, −6.7 and +5.1 %), by noise and estimation rather
     than the filter (against the truth low-passed alike they are as far off), so the issue
-    stays open (note).
+    stays open (note). Where they come from, on seeds 15 (hip) and 16 (knee): noise-free, the
+    same peaks are +0.3 % and −0.8 %; the joint centres are within 1 mm of the truth; with the
+    truth's ground reactions in place of the plates' the errors stay (+7.1 %, −5.9 %); with the
+    truth's segment COM accelerations in place of the estimated ones (1.2–1.6 m/s² RMS from
+    0.5 mm of marker noise at 15 Hz) three quarters of seed 15's go (+0.115 → +0.030 N·m/kg).
     Lower cut-offs lose the knee's peak (seeds 3–8 at 10 Hz: −5.8…−9.2 %; the walker's stance
     moments oscillate at ~4–7 Hz), higher ones let the noise in (20 Hz: hip up to 10.7 %)."""
     z, meta = truth
