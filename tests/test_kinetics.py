@@ -105,36 +105,41 @@ def _stance_moments(jl, z, meta, cutoff):
 
 
 def test_peak_moments_with_default_noise(session, truth):
-    """Default marker and plate noise, kinetics cut-off 15 Hz for markers and plates alike:
+    """Default marker and plate noise, kinetics cut-off 10 Hz for markers and plates alike:
     peak sagittal ankle, knee and hip moments over stance within 5 % of the truth (the issue's
-    figure and criterion; measured on this seed: hip ≤ 1.7 %, knee ≤ 4.7 %, ankle ≤ 1.2 %), and
-    within 5 % of the truth low-passed at the same 15 Hz (the pipeline's own error, from noise
-    and estimation). Over seeds 3–26 (216 peaks) the raw errors are hip −4.6…+7.6 %, knee
-    −6.7…+5.1 %, ankle −1.2…−0.5 %: five peaks are over 5 % (seeds 15, 19 and 25's hips, 7.6,
-    5.1 and 6.5 %; seeds 16 and 23's knees, −6.7 and +5.1 %), by noise and estimation rather
-    than the filter (against the truth low-passed alike they are as far off), so the issue
-    stays open (note). Where they come from, on seeds 15 (hip) and 16 (knee): noise-free, the
-    same peaks are +0.3 % and −0.8 %; the joint centres are within 1 mm of the truth; with the
-    truth's ground reactions in place of the plates' the errors stay (+7.1 %, −5.9 %); with the
-    truth's segment COM accelerations in place of the estimated ones (1.2–1.6 m/s² RMS from
-    0.5 mm of marker noise at 15 Hz) three quarters of seed 15's go (+0.115 → +0.030 N·m/kg).
-    Lower cut-offs lose the knee's peak (seeds 3–8 at 10 Hz: −5.8…−9.2 %; the walker's stance
-    moments oscillate at ~4–7 Hz), higher ones let the noise in (20 Hz: hip up to 10.7 %)."""
+    figure and criterion; measured on this seed: hip ≤ 2.6 %, knee ≤ 2.6 %, ankle ≤ 0.8 %), and
+    within 5 % of the truth low-passed at the same 10 Hz (the pipeline's own error, from noise
+    and estimation). Over seeds 3–26 (216 peaks, 72 a joint), against the raw truth:
+
+    ========  ==============  ==============  ==============
+    cut-off   hip             knee            ankle
+    ========  ==============  ==============  ==============
+    6 Hz      −4.6…−2.6 %     +2.8…+4.7 %     +0.2…+0.7 %
+    8 Hz      −2.1…+0.7 %     +0.8…+3.5 %     −0.7…−0.1 %
+    10 Hz     −1.8…+2.7 %     −0.9…+2.9 %     −0.8…−0.2 %
+    ========  ==============  ==============  ==============
+
+    so every peak is within 5 % at 6 Hz (the pipeline's default, whose filter takes 3–5 % of
+    the hip and knee peaks) and within 3 % at 10 Hz (the filter's loss and the noise balance).
+    Before the walker's forefoot rolled off (stop 17) its stance moments oscillated at ~4–7 Hz,
+    15 Hz was needed to keep their peaks, and 0.5 mm of marker noise, through the segments'
+    COM accelerations (1.2–1.6 m/s² RMS at 15 Hz), put 5 of the 216 peaks over 5 % (up to
+    7.6 %)."""
     z, meta = truth
     mass = meta["subject"]["mass_kg"]
-    cut = 15.0
+    cut = 10.0
     jl, _ = _stages(session / "walk01.c3d", cutoff_hz=cut, mass=mass, sex=meta["subject"]["sex"])
     assert len(jl.cycles_measured) == 3            # the three plate contacts
     moments = _stance_moments(jl, z, meta, cut)
     errs = {k: est.max() / band.max() - 1 for k, (est, true, band) in moments.items()}
     raw = {k: est.max() / true.max() - 1 for k, (est, true, band) in moments.items()}
-    print("peak errors at 15 Hz against the band-limited truth (%):",
+    print(f"peak errors at {cut:g} Hz against the band-limited truth (%):",
           {f"{j} {s[0]}{c}": round(100 * e, 1) for (j, s, c), e in errs.items()},
           "against the raw truth (%):", {f"{j} {s[0]}{c}": round(100 * e, 1) for (j, s, c), e in raw.items()})
     for key in moments:
         assert abs(raw[key]) < 0.05 and abs(errs[key]) < 0.05, (key, raw[key], errs[key])
     # the 6 Hz default: the stance curves follow the truth band-limited alike (r > 0.99, measured
-    # ≥ 0.997; against the raw truth, whose ~7 Hz oscillations 6 Hz cannot carry, r is 0.975-0.998)
+    # ≥ 0.999; against the raw truth r is 0.990-0.999)
     jl6, w6 = _stages(session / "walk01.c3d", cutoff_hz=None, mass=mass, sex=meta["subject"]["sex"])
     moments6 = _stance_moments(jl6, z, meta, w6.cutoff_hz)
     rs = {k: np.corrcoef(est, band)[0, 1] for k, (est, true, band) in moments6.items()}

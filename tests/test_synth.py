@@ -287,10 +287,10 @@ def _sagittal_angles(z, side: str):
 
 @pytest.mark.xfail(strict=True, reason=(
     "the walker's swing is not yet like people's: the knee is ~20° at heel strike (people ~5°) "
-    "and the ankle reaches ~39° of dorsiflexion in late swing (people 0–5°): the heel rocker's "
-    "roll at contact (−430°/s) makes the swing foot overshoot its pitch to ~38°, and the trailing "
+    "and the ankle reaches ~35° of dorsiflexion in late swing (people 0–5°): the heel rocker's "
+    "roll at contact (−430°/s) makes the swing foot overshoot its pitch to ~36°, and the trailing "
     "leg, near full reach at the other heel strike, keeps the pelvis too low for the leading "
-    "knee to straighten (note of stop 16)"))
+    "knee to straighten (notes of stops 16 and 17)"))
 def test_walker_swing_ends_like_walking(overground):
     """Terminal swing as in people (Perry & Burnfield): knee within 10° of extension at heel
     strike, ankle dorsiflexion under 15° through the last quarter of swing (people: ~5° and
@@ -332,9 +332,11 @@ def _truth_moment_cycles(z, meta, joint: str, side: str, percent: np.ndarray) ->
 
 
 @pytest.mark.xfail(strict=True, reason=(
-    "the walker's joint moments are not yet like people's: its swing leg flexes late and fast "
-    "(hip moment in swing to ±1.3 N·m/kg; the normative band there is −0.2…+0.5), the stance hip answers it, "
-    "and its ankle moment peaks at 2.4 N·m/kg (people 1.0–1.5): see the note of stop 17"))
+    "the walker's joint moments are not yet like people's: in mid-swing its foot, pitched up too "
+    "far, rides high, the knee stays flexed and the hip flexes past people's and comes back "
+    "(hip moment in swing to ±1.4 N·m/kg; the normative band there is −0.2…+0.5), the stance "
+    "hip answers it, and its ankle moment peaks at 2.4 N·m/kg (people 1.0–1.5): see the note "
+    "of stop 17"))
 def test_walker_moments_look_like_walking(overground, data):
     """The walker's exact sagittal hip, knee and ankle moments, mean over its cycles per side,
     lie within the Schwartz et al. (2008) free-speed band (real, ``data/norms``) widened by
@@ -343,7 +345,8 @@ def test_walker_moments_look_like_walking(overground, data):
     style; the 80 % lets a few points of the band's steepest stretches go, where a couple of
     percent of timing moves a curve out. A real walker passes: gait-pig's Plug-in Gait moments
     (gait-raw's subject, 1–2 cycles a side) are inside at 0.82–1.00 of the points. The walker
-    (seed 1, 1.25 m/s) is at 0.37 (hip), 0.69 (knee) and 0.65 (ankle), both sides."""
+    (seed 1) is at 0.24 (hip), 0.47 (knee) and 0.69 (ankle), both sides (before its forefoot
+    rolled off, 0.37, 0.69 and 0.65)."""
     norms = json.loads((data / "norms" / "Schwartz2008.json").read_text())["Schwartz2008"]["Free"]
     z, meta = _truth(overground, "walk01"), _meta(overground)
     inside = {}

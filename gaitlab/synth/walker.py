@@ -5,7 +5,10 @@ so velocities and accelerations are exact):
 
 1. Feet. Footprints advance one stride per cycle. In stance a foot lands rolling down about
    its heel (heel rocker), lies flat, then rolls about its MTP joint while the toes stay flat
-   (forefoot rocker) and leaves still rolling. In swing the MTP joint and the foot's
+   (forefoot rocker) and leaves still rolling; over the last tenth of stance, as its load
+   goes, the forefoot rolls off: it is carried forward 2 cm from rest (:data:`RO_DIST`), so
+   that it leaves the ground moving at ~1 m/s and accelerating, as people's does (gait-pig's
+   toe markers: 1.1–1.8 m/s at foot off). In swing the MTP joint and the foot's
    elevation follow septic Hermite curves from the toe-off state to the next heel-strike state
    (value, velocity, acceleration, jerk), so the path is C3 through both events, with an
    early-swing lift, lead and toe-up pitch and a late-swing lag (:data:`LATE_LAG`).
@@ -245,6 +248,14 @@ S_FF, S_HO = 0.15, 0.65
 HEEL_ROLL_RATE = 2.0
 #: how fast it still rolls up at toe off (same units)
 TOE_ROLL_RATE = 2.0
+#: the roll-off: over the last part of stance, from phase S_RO, as its last load goes, the
+#: forefoot is carried forward RO_DIST (m) from rest, ∝ (phase)³, so that the foot leaves the
+#: ground moving (~1 m/s) and accelerating, as people's does. The model's toes are rigid, so
+#: they slide where people's roll: 0.5 mm by the time the load is down to 0.4 BW, 7 mm at
+#: 0.1 BW. Without it the MTP joint left at rest (C3 from a fixed pivot) and hung back for the
+#: first fifth of swing; the thigh then stalled and rushed forward, and the other leg's stance
+#: moments carried the rush at 4–7 Hz (16 % of the knee moment's energy above 6 Hz; now 5 %)
+S_RO, RO_DIST = 0.90, 0.02
 #: swing-phase lift of the MTP joint (m, at its peak) and where in the swing it peaks
 LIFT, LIFT_PEAK = 0.02, 0.33
 #: how far (m) the swing foot leads its Hermite path early in swing (same profile as the lift)
@@ -341,7 +352,9 @@ def _stance(s: J.Jet, k: np.ndarray, p: WalkerParams, geo: Geometry, side: str, 
     slide = tau * (-p.speed) if p.treadmill else J.const(np.zeros(n))
     if slip is not None and slip.side == side:
         slide = slide + slip.displacement(tau, k)
-    P_heel = J.stack([J.const(x0 + k * stride) + slide, J.const(np.full(n, y_side)),
+    x5 = clip01((s - S_RO) * (1.0 / (1.0 - S_RO)))
+    ro = x5 * x5 * x5 * RO_DIST
+    P_heel = J.stack([J.const(x0 + k * stride) + slide + ro * np.cos(yaw), ro * np.sin(yaw) + np.full(n, y_side),
                       J.const(np.zeros(n))], -1)
     x1 = clip01(s * (1.0 / S_FF))
     x3 = clip01((s - S_HO) * (1.0 / (1.0 - S_HO)))
