@@ -24,9 +24,9 @@ from gaitlab.tracking import segment_poses
 
 #: markers and plates low-passed at this cut-off for the body's dynamics in the default-noise
 #: tests (``[joint_loads] cutoff_hz``): over seeds 3–8 (36 cycles per plane) the WBAM ranges
-#: come out sagittal −2.2…+0.8 % and transverse −2.7…+3.7 % of the truth's, frontal
-#: −12.9…+6.1 % (see :func:`test_frontal_wbam_range_at_default_noise`); at 6 Hz the filter cuts
-#: the sagittal ones by 4–8 %
+#: come out sagittal −1.1…+0.5 % and transverse −3.1…+3.3 % of the truth's, frontal
+#: −3.8…+9.0 % (see :func:`test_frontal_wbam_range_at_default_noise`); at 6 Hz the filter cuts
+#: the sagittal ones by 3–4 %
 BODY_CUTOFF_HZ = 10.0
 
 
@@ -225,10 +225,11 @@ def test_walk_against_truth_with_default_noise(session, noisy_walk):
 
 
 @pytest.mark.xfail(strict=True, reason=(
-    "issue criterion not met: the frontal WBAM range is small (0.0045 of M·h·√(g·h) with the "
-    "pelvis and arms in their normal phases) and its extremes are sharp, so at 10 Hz the filter "
-    "takes 5–6 % of it noise-free and 0.5 mm marker noise moves it by up to ±13 % (seeds 3–8: "
-    "−12.9…+6.1 %); no cut-off from 6 to 20 Hz keeps every cycle within 5 %"))
+    "issue criterion not met: the frontal WBAM range is small (0.0057 of M·h·√(g·h) with the "
+    "pelvis and arms in their normal phases), so 0.5 mm marker noise moves it by up to 9 % at "
+    "10 Hz (seeds 3–8: −3.8…+9.0 %; noise-free +0.5 %), and a lower cut-off trades the noise "
+    "for the filter's loss (8 Hz: −5.3…+4.0 %, one cycle of 36 over 5 %; 7.5 Hz: −5.9…+2.2 %; "
+    "7 Hz: −6.9…0 %; 6 Hz: −7.7…−11.0 %): no cut-off from 6 to 10 Hz keeps every cycle within 5 %"))
 def test_frontal_wbam_range_at_default_noise(session, noisy_walk):
     """The issue's 5 % for the per-cycle frontal WBAM ranges at default noise (the sagittal and
     transverse ones meet it, in the test above)."""
