@@ -389,9 +389,9 @@ def test_ior_marker_set_on_the_synthetic_walk(session):
     toe or hand-end marker, which the model builds as midpoints) is tracked by the ``ior``
     model without a session calibration; its whole-body H gives per-cycle sagittal and
     transverse WBAM ranges within 5 % of the truth's (the issue's figure for default noise;
-    measured within 2.6 % and 4.9 %) and frontal ones within 2 % of those from the lab's own
+    measured within 0.6 % and 2.3 %) and frontal ones within 2 % of those from the lab's own
     marker set (which miss the issue's 5 %, see :func:`test_frontal_wbam_range_at_default_noise`;
-    measured within 0.5 %), kinetics at :data:`BODY_CUTOFF_HZ` as in the test above, and the
+    measured within 0.6 %), kinetics at :data:`BODY_CUTOFF_HZ` as in the test above, and the
     momentum balance holds as well as with the lab's own marker set (within 0.1 N·m/kg RMS of
     it)."""
     from gaitlab.trial import Markers
