@@ -176,14 +176,13 @@ def test_limits_and_margins_noise_free_equal_truth_metrics(quiet):
 def test_walk_against_truth_with_default_noise(session, noisy_walk):
     """Default noise, markers and plates low-passed at :data:`BODY_CUTOFF_HZ` for the body's
     dynamics: per-cycle sagittal and transverse WBAM ranges within 5 % of the truth's (issue;
-    measured on this seed within 2.6 % and 3.9 %: the sagittal ranges lose about 2 % to the
-    filter, which cuts the walker's sharp momentum change as the swing foot lands; the frontal
-    ones, which miss the issue's 5 %, in the test below);
+    measured on this seed within 0.4 % and 2.2 %; noise-free the filter takes 0.8 % of the
+    sagittal ones; the frontal ones, which miss the issue's 5 %, in the test below);
     loading and push-off RCOF peaks within 0.01 (issue) of the same definition applied to the
     exact foot loads; the sagittal placement limit within 1 % of stride (issue) and the frontal
     one within 5 % of step width of the limits computed from the exact H, COM and COPs; the MoS
     as close as the body model's COM and velocity allow. At the pipeline's default 6 Hz the
-    sagittal WBAM ranges come out 4–8 % low for that reason."""
+    filter takes 3–4 % of the sagittal WBAM ranges."""
     z, meta = _truth(session, "walk01")
     b, rows, g, jl, fm = noisy_walk
     m = meta["subject"]["mass_kg"]
