@@ -20,6 +20,19 @@ def shared_data() -> Path | None:
     return p if p.is_dir() else None
 
 
+def truth_joint_moment(z, meta, joint: str, side: str):
+    """The synthetic walker's exact ``joint`` moment of ``side`` (its truth ``.npz`` ``z`` and
+    ``truth.json`` ``meta``) as the pipeline reports it: internal, in the JCS, per kg, (n, 3)
+    N·m/kg, sagittal first (:func:`gaitlab.dynamics.jcs_moment`)."""
+    from gaitlab.dynamics import LEG_JOINTS, jcs_moment
+    from gaitlab.synth.walker import SEGMENTS
+    sg = "_l" if side == "left" else "_r"
+    prox, dist = next((p, d) for j, p, d in LEG_JOINTS if j == joint)
+    p = prox if prox == "pelvis" else prox + sg
+    return jcs_moment(z[f"joint_moment_{joint}{sg}"], z["R"][:, SEGMENTS.index(p)],
+                      z["R"][:, SEGMENTS.index(dist + sg)], joint=joint, side=side) / meta["subject"]["mass_kg"]
+
+
 @pytest.fixture(scope="session")
 def data() -> Path:
     p = shared_data()

@@ -10,7 +10,8 @@ import numpy as np
 import pytest
 
 import gaitlab
-from gaitlab.dynamics import SegmentState, jcs_moment, joint_loads, leg_loads
+from conftest import truth_joint_moment
+from gaitlab.dynamics import SegmentState, joint_loads, leg_loads
 from gaitlab.events import gait_events
 from gaitlab.forceplates import assign_feet, wrenches
 from gaitlab.joints import joint_centres
@@ -40,13 +41,6 @@ def _states(z, meta):
         out[seg] = SegmentState(sp["mass"], np.array(sp["inertia"]), z["R"][:, i], z["seg_com"][:, i],
                                 z["seg_com_acc"][:, i], z["omega"][:, i], z["alpha"][:, i], z["origin"][:, i])
     return out
-
-
-def _truth_clinical(z, meta, joint, prox, dist, side):
-    sg = "_l" if side == "left" else "_r"
-    p = prox if prox == "pelvis" else prox + sg
-    return jcs_moment(z[f"joint_moment_{joint}{sg}"], z["R"][:, SEGMENTS.index(p)],
-                      z["R"][:, SEGMENTS.index(dist + sg)], joint=joint, side=side) / meta["subject"]["mass_kg"]
 
 
 def test_tree_newton_euler_equals_subtree_truth(truth):
@@ -96,8 +90,8 @@ def _stance_moments(jl, z, meta, cutoff):
     tt = z["time"]
     for side, c, t0, off, _ in jl.cycles_measured:
         sel = (tt >= t0) & (tt <= off)
-        for joint, prox, dist in LEG:
-            true = _truth_clinical(z, meta, joint, prox, dist, side)[:, 0]
+        for joint, _, _ in LEG:
+            true = truth_joint_moment(z, meta, joint, side)[:, 0]
             band = lowpass(true, rate=1 / np.diff(tt).mean(), cutoff=cutoff)
             est = np.interp(tt[sel], jl.time, jl.moments[(joint, side)][:, 0])
             out[(joint, side, c)] = (est, true[sel], band[sel])

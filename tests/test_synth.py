@@ -9,6 +9,7 @@ import json
 import numpy as np
 import pytest
 
+from conftest import truth_joint_moment
 from gaitlab.synth import LabConfig, write_session
 from gaitlab.synth.walker import SEGMENTS
 
@@ -318,13 +319,7 @@ def _truth_moment_cycles(z, meta, joint: str, side: str, percent: np.ndarray) ->
     """The walker's exact sagittal ``joint`` moment (N·m/kg, internal, in the JCS the pipeline
     reports: extensor and plantarflexor positive), averaged over its whole cycles in the record
     and sampled at ``percent`` of the cycle."""
-    from gaitlab.dynamics import jcs_moment
-    sg = side[0]
-    prox = {"hip": "pelvis", "knee": f"thigh_{sg}", "ankle": f"shank_{sg}"}[joint]
-    dist = {"hip": "thigh", "knee": "shank", "ankle": "foot"}[joint] + f"_{sg}"
-    R = z["R"]
-    m = jcs_moment(z[f"joint_moment_{joint}_{sg}"], R[:, SEGMENTS.index(prox)], R[:, SEGMENTS.index(dist)],
-                   joint=joint, side=side)[:, 0] / meta["subject"]["mass_kg"]
+    m = truth_joint_moment(z, meta, joint, side)[:, 0]
     t = z["time"]
     strikes, _ = _strikes(z, side)
     cycles = [np.interp(a + percent / 100 * (b - a), t, m) for a, b in zip(strikes[:-1], strikes[1:])]
