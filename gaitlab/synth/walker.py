@@ -551,12 +551,14 @@ def upper_rotations(t: J.Jet, p: WalkerParams) -> dict:
     return R
 
 
-def _hips(R_p: J.Jet, geo: Geometry, pelvis_xy: J.Jet, pelvis_z: J.Jet) -> dict:
-    """The hip joint centres (side → (n, 3) m) for a pelvis path and rotation: what a
-    pelvis-height refit needs of the body, without posing the rest of it (the same values as
-    :func:`body_kinematics` gives)."""
-    origin_p = J.stack([pelvis_xy[..., 0], pelvis_xy[..., 1], pelvis_z], -1)
-    return {side: apply(R_p, origin_p, geo.hjc[side]).v for side in ("left", "right")}
+def _pelvis_origin(pelvis_xy: J.Jet, pelvis_z: J.Jet) -> J.Jet:
+    return J.stack([pelvis_xy[..., 0], pelvis_xy[..., 1], pelvis_z], -1)
+
+
+def _hips(R_p: J.Jet, geo: Geometry, origin_p: J.Jet) -> dict:
+    """The hip joint centres (side → Jet (n, 3), m) for a pelvis rotation and origin: all a
+    pelvis-height refit needs of the body, and where :func:`body_kinematics` hangs the legs."""
+    return {side: apply(R_p, origin_p, geo.hjc[side]) for side in ("left", "right")}
 
 
 def body_kinematics(t: J.Jet, p: WalkerParams, geo: Geometry, pelvis_xy: J.Jet, feet: dict,
@@ -565,14 +567,15 @@ def body_kinematics(t: J.Jet, p: WalkerParams, geo: Geometry, pelvis_xy: J.Jet, 
     :func:`upper_rotations` at ``t``, if already computed."""
     R = dict(upper_rotations(t, p) if rotations is None else rotations)
     R_p, R_t = R["pelvis"], R["trunk"]
-    origin_p = J.stack([pelvis_xy[..., 0], pelvis_xy[..., 1], pelvis_z], -1)
+    origin_p = _pelvis_origin(pelvis_xy, pelvis_z)
+    hips = _hips(R_p, geo, origin_p)
     O = {"pelvis": origin_p}
     reach = 0.0
     O["trunk"] = apply(R_p, origin_p, geo.lumbar)
     O["head"] = apply(R_t, O["trunk"], geo.neck)
     for side, sg in (("left", "_l"), ("right", "_r")):
         fp = feet[side]
-        hip = apply(R_p, origin_p, geo.hjc[side])
+        hip = hips[side]
         R_th, R_sh, knee, ell = leg_ik(hip, fp.ankle, fp.R, geo.lengths["thigh"], geo.lengths["shank"],
                                        strict=strict)
         reach = max(reach, ell)
@@ -964,7 +967,8 @@ def generate_walk(p: WalkerParams, *, duration: float, rate: float, t0: float = 
         else:
             if it in refit:
                 zj = _trig_grid(z, period)
-                target, cap = _pelvis_height_target(_hips(rots["pelvis"], geo, xy, zj), feet, p, geo, zj.v)
+                hips = _hips(rots["pelvis"], geo, _pelvis_origin(xy, zj))
+                target, cap = _pelvis_height_target({s: h.v for s, h in hips.items()}, feet, p, geo, zj.v)
                 z_fit = _fit_pelvis_height(target, cap, period, PELVIS_Z_SMOOTHING)
                 z = z + RELAX * (z_fit - z)        # part-way: the horizontal path follows
             kin, z = within_reach(xy, z)
