@@ -4,7 +4,6 @@ draws it."""
 from __future__ import annotations
 
 import csv
-import functools
 import json
 import multiprocessing
 import os
@@ -116,31 +115,70 @@ def _curves(cycles, kinds: set) -> dict:
     return out
 
 
-def _style(ax, size: float = 7) -> None:
-    """A gait-cycle axis: 0–100 % ticked every 25 %, at most four intervals on y, small labels.
-    Ticks are most of a figure's drawing time (each is two marker lines and two texts, built
-    for every location the locator gives, drawn or not), so the x axis has its five fixed ones
-    and the y axis only those inside the view (`_in_view`)."""
-    from matplotlib.ticker import FixedLocator
-    ax.tick_params(labelsize=size)
+#: the look of a tick, as matplotlib's defaults draw it: outward marks 3.5 pt long and 0.8 pt
+#: wide, their labels 3.5 pt beyond; the axis labels 4 pt beyond those
+_TICK_LEN, _TICK_W, _TICK_PAD, _LABEL_PAD = 3.5, 0.8, 3.5, 4.0
+
+
+def _style(ax, size: float = 7, *, xlabels: bool = True) -> None:
+    """A gait-cycle axis: 0–100 % ticked every 25 %, at most four intervals on y (`_ticks`)."""
     ax.set_xlim(0, 100)
-    ax.xaxis.set_major_locator(FixedLocator([0, 25, 50, 75, 100]))
-    ax.yaxis.set_major_locator(_in_view()(4))
+    _ticks(ax, x=[0.0, 25.0, 50.0, 75.0, 100.0], nbins=4, size=size, xlabels=xlabels)
 
 
-@functools.cache
-def _in_view():
-    """matplotlib's MaxNLocator without the locations beyond the view, which it gives so that
-    the ticks can follow a pan: a still figure builds them (a third of the y ticks here) only to
-    leave them undrawn."""
-    from matplotlib.ticker import MaxNLocator
+def _ticks(ax, *, x=None, y=None, nbins: int = 4, size: float = 7, xlabels: bool = True) -> None:
+    """Ticks on the bottom and left of ``ax``: at ``x`` and ``y`` where given, otherwise at most
+    ``nbins`` intervals inside the view; labels ``size`` points, in the axis' own number format
+    (the x labels only where ``xlabels``). Call it once the axes' data are drawn: the view is
+    kept as it is then (inverted or not), so that the ticks stay those of the view.
 
-    class InView(MaxNLocator):
-        def __call__(self):
-            lo, hi = sorted(self.axis.get_view_interval())
-            eps = 1e-10 * (hi - lo)
-            return [v for v in super().__call__() if lo - eps <= v <= hi + eps]
-    return InView
+    The ticks are drawn here rather than by matplotlib's axes, which build two marks, a grid
+    line and two texts for every tick, and measure each label to place the axis label: that
+    was 45 % of a joint grid's drawing time (1.1 s of the kinematics page's 2.4 s). Here each
+    axis' marks are one line of tick markers and each label one text, with matplotlib's
+    default look; the axis label sits beyond the widest label as estimated from its
+    characters (digits 0.64 em, a sign 0.84 em: DejaVu Sans, the widest of the report's fonts)."""
+    from matplotlib.lines import Line2D
+    from matplotlib.markers import TICKDOWN, TICKLEFT
+    from matplotlib.ticker import MaxNLocator, NullLocator
+    from matplotlib.transforms import ScaledTranslation
+
+    def where(given, lim):
+        lo, hi = min(lim), max(lim)
+        if given is not None:
+            return [float(v) for v in given]
+        eps = 1e-10 * (hi - lo)
+        return [float(v) for v in MaxNLocator(nbins).tick_values(lo, hi) if lo - eps <= v <= hi + eps]
+
+    xlim, ylim = ax.get_xlim(), ax.get_ylim()
+    ax.set_xlim(*xlim)
+    ax.set_ylim(*ylim)
+    xs, ys = where(x, xlim), where(y, ylim)
+    pts = ax.figure.dpi_scale_trans
+    off = lambda dx, dy: ScaledTranslation(dx / 72, dy / 72, pts)  # noqa: E731  (points)
+    tx, ty = ax.get_xaxis_transform(), ax.get_yaxis_transform()
+    for xy, tr, mk in (((xs, [0.0] * len(xs)), tx, TICKDOWN), (([0.0] * len(ys), ys), ty, TICKLEFT)):
+        ax.add_artist(Line2D(*xy, transform=tr, ls="none", marker=mk, ms=_TICK_LEN, mew=_TICK_W, color="k",
+                             clip_on=False))
+    gap = _TICK_LEN + _TICK_PAD
+    if xlabels:
+        fmt = ax.xaxis.get_major_formatter()
+        for v, lab in zip(xs, fmt.format_ticks(xs)):
+            ax.text(v, 0, lab, transform=tx + off(0, -gap), ha="center", va="top", fontsize=size)
+        if fmt.get_offset():
+            ax.text(1, 0, fmt.get_offset(), transform=ax.transAxes + off(0, -gap - 1.2 * size),
+                    ha="right", va="top", fontsize=size)
+        ax.xaxis.set_label_coords(0.5, 0, transform=ax.transAxes + off(0, -gap - 1.2 * size - _LABEL_PAD))
+    fmt = ax.yaxis.get_major_formatter()
+    labels = fmt.format_ticks(ys)
+    for v, lab in zip(ys, labels):
+        ax.text(0, v, lab, transform=ty + off(-gap, 0), ha="right", va="center_baseline", fontsize=size)
+    if fmt.get_offset():
+        ax.text(0, 1, fmt.get_offset(), transform=ax.transAxes + off(0, 2), ha="left", va="bottom", fontsize=size)
+    width = max((sum(0.84 if ch in "−-" else 0.64 for ch in lab) for lab in labels), default=0.0) * size
+    ax.yaxis.set_label_coords(0, 0.5, transform=ax.transAxes + off(-gap - width - _LABEL_PAD, 0))
+    ax.xaxis.set_major_locator(NullLocator())
+    ax.yaxis.set_major_locator(NullLocator())
 
 
 def _mean_sd_curves(ax, curves, var: str) -> None:
@@ -167,14 +205,16 @@ def _grid_figure(curves, rows, kind: str, unit: str, norms, *, power: bool = Fal
     nrow = len(present) + (1 if present_p else 0)
     height = 1.9 * nrow + 0.6
 
-    def draw(ax, var, band):
+    def draw(ax, var, band, bottom):
         if band is not None:
             ax.fill_between(band[0], band[1], band[2], color="#bbb", alpha=0.5, lw=0, label="norm")
         _mean_sd_curves(ax, curves, var)
-        _style(ax)
+        _style(ax, xlabels=bottom)
+        if bottom:
+            ax.set_xlabel("% gait cycle", fontsize=7)
 
     def paint(fig):
-        axes = fig.subplots(nrow, 3, squeeze=False, sharex=True)
+        axes = fig.subplots(nrow, 3, squeeze=False)
         _grid_axes(axes, present, present_p, kind, unit, norms, draw)
         handles, labels = axes[0, 0].get_legend_handles_labels()
         if handles:
@@ -186,24 +226,26 @@ def _grid_figure(curves, rows, kind: str, unit: str, norms, *, power: bool = Fal
 
 
 def _grid_axes(axes, present, present_p, kind, unit, norms, draw):
+    """Rows joints, columns planes, and a row of powers; the lowest panel of each column is
+    labelled in % of the cycle (``draw(ax, variable, band, bottom)``)."""
+    n_p = len(present_p[:3])
     for i, j in enumerate(present):
         for k, plane in enumerate(PLANES):
             ax = axes[i, k]
-            draw(ax, f"{j}_{kind}_{plane}", _norm_band(norms, j, kind, plane))
+            bottom = i == len(present) - 1 and k >= n_p
+            draw(ax, f"{j}_{kind}_{plane}", _norm_band(norms, j, kind, plane), bottom)
             ax.set_title(f"{j.replace('_', ' ')} {plane}", fontsize=8)
             if k == 0:
                 ax.set_ylabel(unit, fontsize=7)
     if present_p:
         for k, j in enumerate(present_p[:3]):
             ax = axes[-1, k]
-            draw(ax, f"{j}_power", _norm_band(norms, j, "power", "sagittal"))
+            draw(ax, f"{j}_power", _norm_band(norms, j, "power", "sagittal"), True)
             ax.set_title(f"{j} power", fontsize=8)
             if k == 0:
                 ax.set_ylabel("W/kg", fontsize=7)
-        for k in range(len(present_p[:3]), 3):
+        for k in range(n_p, 3):
             axes[-1, k].axis("off")
-    for ax in axes[-1]:
-        ax.set_xlabel("% gait cycle", fontsize=7)
 
 
 #: the six regions of a cycle (seed 003): initial double support, the halves of single stance,
@@ -281,7 +323,7 @@ def _placement_paint(fig, steps, paths):
     ax.set_xlabel("forward from the trailing foot's placement (m)", fontsize=7)
     ax.set_ylabel("toward the leading foot (m)", fontsize=7)
     ax.set_title("COM (grey), net COP, limits (-- sagittal, ·· frontal), placements (circles)", fontsize=7)
-    ax.tick_params(labelsize=7)
+    _ticks(ax, nbins=5)
     k = np.arange(1, len(steps) + 1)
     ref = [_f(s.get("reference_cop_x_m")) for s in steps]
     lim = [100 * (_f(s["limit_sagittal_x_m"]) - r) / _f(s["stride_length_m"]) for s, r in zip(steps, ref)]
@@ -292,7 +334,7 @@ def _placement_paint(fig, steps, paths):
     bx.plot(k, plc, "o", color="#1f6fb2", ms=4, label="placement")
     bx.set_xlabel("step", fontsize=7)
     bx.set_ylabel("% of stride from the trailing foot's placement", fontsize=7)
-    bx.tick_params(labelsize=7)
+    _ticks(bx, x=k[::-(-len(k) // 8)], nbins=5)              # at most eight steps numbered
     bx.legend(fontsize=6, loc="best")
     fig.subplots_adjust(left=0.08, right=0.98, bottom=0.14, top=0.86, wspace=0.25)
 
@@ -342,7 +384,7 @@ def _film_paint(fig, films, elements):
         ax.set_title(label, fontsize=8)
         ax.set_xlabel("v (m, to the left)", fontsize=7)
         ax.set_ylabel("u (m, from the heel)", fontsize=7)
-        ax.tick_params(labelsize=6.5)
+        _ticks(ax, size=6.5)
     if im is not None:
         fig.colorbar(im, ax=axes[0].tolist(), shrink=0.8, label="peak pressure (kPa)")
 
@@ -365,7 +407,7 @@ def _contact_paint(fig, rows, title):
             ax.plot(t, [_f(r[f"{side}_{comp}_model"]) for r in rows], color=col, lw=0.8, ls="--", label=f"{side} model")
         ax.set_title(f"{comp.upper()} ({unit}), {title}", fontsize=8)
         ax.set_xlabel("time (s)", fontsize=7)
-        ax.tick_params(labelsize=7)
+        _ticks(ax, nbins=5)
     axes[0].legend(fontsize=6)
     fig.subplots_adjust(left=0.08, right=0.98, bottom=0.17, top=0.83, wspace=0.22)
 

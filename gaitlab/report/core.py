@@ -291,8 +291,9 @@ def _save_page(pdf, fig) -> None:
     `_RC_CORE`); otherwise (a subject name in Greek or Cyrillic, say) in embedded DejaVu, with
     ligatures turned off where matplotlib shapes text (3.11+, HarfBuzz): a ligature glyph has no
     code point of its own, so the first "fi" made the backend embed a second subset of the font.
-    The fonts are chosen when the page is drawn, so the choice is the page's own. Tick labels
-    are not looked at (matplotlib writes them only while drawing); the report's are numbers."""
+    The fonts are chosen when the page is drawn, so the choice is the page's own. The report's
+    tick labels are texts of their own (see `build._ticks`), so they are looked at too; a
+    colour bar's are matplotlib's, written only while drawing, and are numbers."""
     import logging
 
     import matplotlib
