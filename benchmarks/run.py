@@ -174,7 +174,7 @@ def bench_film_elements(tmp: Path) -> dict:
 
 def bench_report(tmp: Path) -> dict:
     """Building report.html and report.pdf of the default synthetic session (12 trials) from its
-    results on disk, as `gaitlab report` does."""
+    results on disk, as `gaitlab report` does: in this process, and as the command in a new one."""
     from gaitlab.pipeline import load_pipeline, run_session
     from gaitlab.io.session import read_session
     from gaitlab.report import build_report
@@ -183,8 +183,12 @@ def bench_report(tmp: Path) -> dict:
     res = run_session(read_session(folder), tmp / "rep_out", pipeline=load_pipeline())
     both = _median_time(lambda: build_report(res.out), repeats=3)
     html = _median_time(lambda: build_report(res.out, pdf=False), repeats=3)
+    # as a user runs it: a new process, imports and all
+    cmd = [sys.executable, "-m", "gaitlab.cli", "report", str(res.out)]
+    cold = _median_time(lambda: subprocess.run(cmd, capture_output=True, check=True), repeats=3)
     return {"case": "report of the default synthetic session (12 trials), HTML + PDF",
-            "trials": len(res.trials), "html_and_pdf_s": round(both, 2), "html_only_s": round(html, 2)}
+            "trials": len(res.trials), "html_and_pdf_s": round(both, 2), "html_only_s": round(html, 2),
+            "gaitlab_report_new_process_s": round(cold, 2)}
 
 
 CASES = {"read": bench_read, "inspect": bench_inspect, "pressure": bench_pressure, "synth": bench_synth,

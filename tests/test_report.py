@@ -139,3 +139,39 @@ def test_long_table_text_keeps_its_width_on_a_phone():
     assert f"<td class='long'>{why}</td>" in page
     assert "<td>walk01</td>" in page and "<td>plate_contacts_flagged</td>" in page
     assert re.search(r"@media \(max-width:600px\)\{td\.long\{min-width:16em\}\}", page)
+
+
+def test_cycles_read_in_either_column_order(results, tmp_path):
+    """The report's reader of cycles.csv gives the same curves whether ``percent, value`` come
+    last (as the pipeline writes them, split from the right) or not (parsed field by field),
+    with quoted fields and a missing value kept as NaN; checked against the csv module."""
+    import csv
+
+    import numpy as np
+
+    from gaitlab.report.build import _read_cycles
+    _, session_out = results
+    with open(session_out / "cycles.csv", newline="", encoding="utf-8") as f:
+        rows = list(csv.DictReader(f))
+    rows = rows[:303]                                       # three curves
+    rows[5]["value"] = ""
+    rows[150]["trial"] = 'walk, "odd"'                        # needs quoting
+    for r in rows[101:202]:
+        r["trial"] = 'walk, "odd"'
+    cols = list(rows[0])
+    mixed = ["value", "percent"] + [c for c in cols if c not in ("value", "percent")]
+    got = []
+    for order in (cols, mixed):
+        p = tmp_path / f"cycles_{order[0]}.csv"
+        with open(p, "w", newline="", encoding="utf-8") as f:
+            w = csv.DictWriter(f, fieldnames=order)
+            w.writeheader()
+            w.writerows(rows)
+        got.append(_read_cycles(p))
+    assert got[0].keys() == got[1].keys() and len(got[0]) == 3
+    for key in got[0]:
+        np.testing.assert_array_equal(got[0][key], got[1][key])      # NaN where NaN
+    for r in rows:
+        key = (r["trial"], r["side"], r["cycle"], r["variable"])
+        v = got[0][key][int(round(float(r["percent"])))]
+        assert (np.isnan(v) and r["value"] == "") or v == float(r["value"])

@@ -97,22 +97,63 @@ def _norm_band(norms, joint: str, kind: str, plane: str):
     return a[:, 0], a[:, 1] * scale, a[:, 2] * scale
 
 
-def _curves(cycles, kinds: set) -> dict:
-    """(variable, side) → array (n_cycles, 101) of the trials' cycles whose kind is in ``kinds``;
-    ``cycles`` is cycles.csv as a DataFrame (with a ``_kind`` column)."""
-    if cycles is None or not len(cycles):
+def _read_cycles(path: Path) -> dict:
+    """cycles.csv → {(trial, side, cycle, variable): array (101,) over 0–100 % of the cycle}
+    (NaN where a percent has no value). The pipeline writes ``percent, value`` last, so each
+    line is split from the right and its other fields (the curve's key, which may be quoted)
+    are parsed once per curve; with the columns in another order, every line is parsed.
+    The demo's 131 000 rows and their grouping take 0.47–0.56 s in a new process on the
+    2-core VM, against 0.83–1.24 s for importing pandas, reading and pivoting with it."""
+    with open(path, newline="", encoding="utf-8") as f:
+        text = f.read()
+    lines = text.splitlines()
+    if not lines:
         return {}
-    d = cycles[cycles["_kind"].isin(kinds)]
-    if not len(d):
-        return {}
-    pct = np.rint(d["percent"].to_numpy(float)).astype(int)
-    d = d.assign(_p=pct)
-    wide = d.pivot_table(index=["variable", "side", "trial", "cycle"], columns="_p", values="value", aggfunc="first")
-    wide = wide.reindex(columns=range(101))
+    head = next(csv.reader(lines[:1]))
+    need = ("trial", "side", "cycle", "variable", "percent", "value")
+    missing = [c for c in need if c not in head]
+    if missing:
+        raise ValueError(f"{path}: no column(s) {', '.join(missing)} in its header")
+    ik = [head.index(c) for c in need[:4]]
+    groups: dict = {}
+    if head[-2:] == ["percent", "value"]:
+        for ln in lines[1:]:
+            pre, pc, val = ln.rsplit(",", 2)
+            g = groups.get(pre)
+            if g is None:
+                g = groups[pre] = ([], [])
+            g[0].append(pc)
+            g[1].append(val)
+        keyed = {}
+        for pre, g in groups.items():
+            row = next(csv.reader([pre]))
+            keyed[tuple(row[i] for i in ik)] = g
+    else:
+        keyed = {}
+        ip, iv = head.index("percent"), head.index("value")
+        for row in csv.reader(lines[1:]):
+            g = keyed.setdefault(tuple(row[i] for i in ik), ([], []))
+            g[0].append(row[ip])
+            g[1].append(row[iv])
     out = {}
-    for (var, side), g in wide.groupby(level=[0, 1], sort=False):
-        out[(var, side)] = g.to_numpy(float)
+    for key, (pc, val) in keyed.items():
+        pct = np.rint(np.array(pc, float)).astype(int)
+        v = np.array([x or "nan" for x in val], float)
+        a = np.full(101, np.nan)
+        ok = (pct >= 0) & (pct <= 100)
+        a[pct[ok]] = v[ok]
+        out[key] = a
     return out
+
+
+def _curves(cycles: dict, kinds: set, kind_of: dict) -> dict:
+    """(variable, side) → array (n_cycles, 101) of the cycles (``cycles``: from
+    `_read_cycles`) of the trials whose kind (``kind_of``: trial → kind) is in ``kinds``."""
+    grouped: dict = {}
+    for (trial, side, cycle, var), a in cycles.items():
+        if kind_of.get(trial, "") in kinds:
+            grouped.setdefault((var, side), []).append(a)
+    return {k: np.stack(v) for k, v in grouped.items()}
 
 
 #: the look of a tick, as matplotlib's defaults draw it: outward marks 3.5 pt long and 0.8 pt
@@ -439,13 +480,7 @@ def build_report(session_out: str | os.PathLike, *, norms: str | os.PathLike | N
     kinds = {t["name"]: t["kind"] for t in manifest["trials"]}
     for r in metrics:
         r["_kind"] = kinds.get(r["trial"], "")
-    cycles = None
-    if (out / "cycles.csv").exists():
-        import pandas as pd
-        cycles = pd.read_csv(out / "cycles.csv", dtype={"trial": str, "side": str, "variable": str},
-                             keep_default_na=False, na_values=[""])
-        cycles["side"] = cycles["side"].fillna("")
-        cycles["_kind"] = cycles["trial"].map(kinds).fillna("")
+    cycles = _read_cycles(out / "cycles.csv") if (out / "cycles.csv").exists() else {}
     nrm = _load_norms(norms)
     subj, sess = manifest["subject"], manifest["session"]
     rep = Report(f"Gait report — subject {subj.get('id') or '?'}, session {sess.get('id') or '?'}")
@@ -519,7 +554,7 @@ def build_report(session_out: str | os.PathLike, *, norms: str | os.PathLike | N
                       caption="Over every cycle of the walking trials.")
 
     # 4 kinematics and kinetics
-    curves = _curves(cycles, {"walk"})
+    curves = _curves(cycles, {"walk"}, kinds)
     K = "Kinematics and kinetics"
     fig = _grid_figure(curves, ANGLE_ROWS, "angle", "deg", nrm)
     if fig is not None:
@@ -539,7 +574,7 @@ def build_report(session_out: str | os.PathLike, *, norms: str | os.PathLike | N
 
     # 5 balance
     B = "Balance"
-    bcurves = _curves(cycles, walk - {""})
+    bcurves = _curves(cycles, walk - {""}, kinds)
     bounds = _region_bounds(by)
     fig = _wbam_figure(bcurves, bounds)
     if fig is not None:
@@ -661,7 +696,11 @@ def build_report(session_out: str | os.PathLike, *, norms: str | os.PathLike | N
     child = None
     if html and pdf and "fork" in multiprocessing.get_all_start_methods():
         # the two renderings are independent: the PDF in a forked copy while the HTML is drawn
-        # here (a 12-trial session: about 13 s → 7 s on 2 cores); a failed child is redone here
+        # here (a 12-trial session: about 13 s → 7 s on 2 cores); a failed child is redone here.
+        # matplotlib is imported first, once for both (about a second of each one's time)
+        import matplotlib.backends.backend_pdf  # noqa: F401
+        import matplotlib.backends.backend_svg  # noqa: F401
+        import matplotlib.figure  # noqa: F401
         child = multiprocessing.get_context("fork").Process(target=rep.save_pdf, args=(out / "report.pdf",))
         child.start()
     if html:
