@@ -175,3 +175,19 @@ def test_cycles_read_in_either_column_order(results, tmp_path):
         key = (r["trial"], r["side"], r["cycle"], r["variable"])
         v = got[0][key][int(round(float(r["percent"])))]
         assert (np.isnan(v) and r["value"] == "") or v == float(r["value"])
+
+
+def test_cycles_reader_names_the_file_and_what_is_wrong(tmp_path):
+    """A cycles.csv cut short or holding text where a number belongs is refused with the file,
+    the line or the curve, and what is wrong (the command then says the report was not built)."""
+    from gaitlab.report.build import _read_cycles
+    head = "subject,session,trial,side,cycle,variable,unit,percent,value\n"
+    ok = "S,s,walk01,left,1,knee_angle_sagittal,deg,0.0,5.0\n"
+    p = tmp_path / "cycles.csv"
+    p.write_text(head + ok + "S,s,walk01,left,1,knee_angle_sagittal\n", encoding="utf-8")
+    with pytest.raises(ValueError, match=r"cycles\.csv: line 3 has not the header's 9 fields"):
+        _read_cycles(p)
+    p.write_text(head + ok + "S,s,walk01,left,1,knee_angle_sagittal,deg,1.0,five\n", encoding="utf-8")
+    with pytest.raises(ValueError, match=r"cycles\.csv: the curve of trial 'walk01', side 'left', cycle 1, "
+                                         r"variable 'knee_angle_sagittal' has a percent or value that is not"):
+        _read_cycles(p)

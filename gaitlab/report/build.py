@@ -115,30 +115,39 @@ def _read_cycles(path: Path) -> dict:
     if missing:
         raise ValueError(f"{path}: no column(s) {', '.join(missing)} in its header")
     ik = [head.index(c) for c in need[:4]]
-    groups: dict = {}
-    if head[-2:] == ["percent", "value"]:
-        for ln in lines[1:]:
-            pre, pc, val = ln.rsplit(",", 2)
-            g = groups.get(pre)
-            if g is None:
-                g = groups[pre] = ([], [])
-            g[0].append(pc)
-            g[1].append(val)
-        keyed = {}
-        for pre, g in groups.items():
-            row = next(csv.reader([pre]))
-            keyed[tuple(row[i] for i in ik)] = g
-    else:
-        keyed = {}
-        ip, iv = head.index("percent"), head.index("value")
-        for row in csv.reader(lines[1:]):
-            g = keyed.setdefault(tuple(row[i] for i in ik), ([], []))
-            g[0].append(row[ip])
-            g[1].append(row[iv])
+    body = [ln for ln in lines[1:] if ln]
+    keyed: dict = {}
+    try:
+        if head[-2:] == ["percent", "value"]:
+            groups: dict = {}
+            for ln in body:
+                pre, pc, val = ln.rsplit(",", 2)
+                g = groups.get(pre)
+                if g is None:
+                    g = groups[pre] = ([], [])
+                g[0].append(pc)
+                g[1].append(val)
+            for pre, g in groups.items():
+                row = next(csv.reader([pre]))
+                keyed[tuple(row[i] for i in ik)] = g
+        else:
+            ip, iv = head.index("percent"), head.index("value")
+            for row in csv.reader(body):
+                g = keyed.setdefault(tuple(row[i] for i in ik), ([], []))
+                g[0].append(row[ip])
+                g[1].append(row[iv])
+    except (ValueError, IndexError):
+        n = len(head)
+        bad = next((i for i, row in enumerate(csv.reader(lines[1:]), start=2) if row and len(row) != n), None)
+        raise ValueError(f"{path}: line {bad} has not the header's {n} fields") from None
     out = {}
     for key, (pc, val) in keyed.items():
-        pct = np.rint(np.array(pc, float)).astype(int)
-        v = np.array([x or "nan" for x in val], float)
+        try:
+            pct = np.rint(np.array(pc, float)).astype(int)
+            v = np.array([x or "nan" for x in val], float)
+        except ValueError:
+            raise ValueError(f"{path}: the curve of trial {key[0]!r}, side {key[1]!r}, cycle {key[2]}, "
+                             f"variable {key[3]!r} has a percent or value that is not a number") from None
         a = np.full(101, np.nan)
         ok = (pct >= 0) & (pct <= 100)
         a[pct[ok]] = v[ok]
@@ -375,7 +384,7 @@ def _placement_paint(fig, steps, paths):
     bx.plot(k, plc, "o", color="#1f6fb2", ms=4, label="placement")
     bx.set_xlabel("step", fontsize=7)
     bx.set_ylabel("% of stride from the trailing foot's placement", fontsize=7)
-    _ticks(bx, x=k[::-(-len(k) // 8)], nbins=5)              # at most eight steps numbered
+    _ticks(bx, x=k[::int(np.ceil(len(k) / 8))], nbins=5)          # at most eight steps numbered
     bx.legend(fontsize=6, loc="best")
     fig.subplots_adjust(left=0.08, right=0.98, bottom=0.14, top=0.86, wspace=0.25)
 
