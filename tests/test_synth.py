@@ -291,7 +291,8 @@ def _sagittal_angles(z, side: str):
     "and the ankle reaches ~35° of dorsiflexion in late swing (people 0–5°): the heel rocker's "
     "roll at contact (−430°/s) makes the swing foot overshoot its pitch to ~36°, and the trailing "
     "leg, near full reach at the other heel strike, keeps the pelvis too low for the leading "
-    "knee to straighten (notes of stops 16 and 17)"))
+    "knee to straighten (notes of stops 16 and 17; two reference-shaped swings tried in stop 18, "
+    "branch proto/swing-reference)"))
 def test_walker_swing_ends_like_walking(overground):
     """Terminal swing as in people (Perry & Burnfield): knee within 10° of extension at heel
     strike, ankle dorsiflexion under 15° through the last quarter of swing (people: ~5° and
@@ -331,7 +332,8 @@ def _truth_moment_cycles(z, meta, joint: str, side: str, percent: np.ndarray) ->
     "far, rides high, the knee stays flexed and the hip flexes past people's and comes back "
     "(hip moment in swing to ±1.4 N·m/kg; the normative band there is −0.2…+0.5), the stance "
     "hip answers it, and its ankle moment peaks at 2.4 N·m/kg (people 1.0–1.5): see the note "
-    "of stop 17"))
+    "of stop 17; a swing shaped on people's angles (stop 18, branch proto/swing-reference) "
+    "brought the band scores to 0.59 / 0.80 / 0.71 but put the forefoot through the floor"))
 def test_walker_moments_look_like_walking(overground, data):
     """The walker's exact sagittal hip, knee and ankle moments, mean over its cycles per side,
     lie within the Schwartz et al. (2008) free-speed band (real, ``data/norms``) widened by
