@@ -139,7 +139,8 @@ def _read_cycles(path: Path) -> dict:
     except (ValueError, IndexError):
         n = len(head)
         bad = next((i for i, row in enumerate(csv.reader(lines[1:]), start=2) if row and len(row) != n), None)
-        raise ValueError(f"{path}: line {bad} has not the header's {n} fields") from None
+        where = f"line {bad}" if bad is not None else "a line (a quoted field across lines?)"
+        raise ValueError(f"{path}: {where} has not the header's {n} fields") from None
     out = {}
     for key, (pc, val) in keyed.items():
         try:
