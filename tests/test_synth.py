@@ -287,12 +287,14 @@ def _sagittal_angles(z, side: str):
 
 
 @pytest.mark.xfail(strict=True, reason=(
-    "the walker's swing is not yet like people's: the knee is ~20° at heel strike (people ~5°) "
-    "and the ankle reaches ~35° of dorsiflexion in late swing (people 0–5°): the heel rocker's "
-    "roll at contact (−430°/s) makes the swing foot overshoot its pitch to ~36°, and the trailing "
-    "leg, near full reach at the other heel strike, keeps the pelvis too low for the leading "
-    "knee to straighten (notes of stops 16 and 17; two reference-shaped swings tried in stop 18, "
-    "branch proto/swing-reference)"))
+    "the walker's swing is not yet like people's: the knee is ~18° at heel strike (people ~5°) "
+    "and the ankle reaches ~35° of dorsiflexion in late swing (people 0–5°). Stop 19 measured "
+    "people's swing (c3d.org's Qualisys sample): their stance ends are close to the walker's, "
+    "but their heel clears the floor by ~15 mm in terminal swing and lands moving (the walker's "
+    "C3 rest-to-rest contact makes it skim at 0 mm, so the swing leg reaches full length before "
+    "heel strike and caps the pelvis), their heel rises from ~0.4 of stance, and their ankle's "
+    "forward speed has one peak, not the walker's two; a swing fitted to theirs reached 8° and "
+    "18° (branch proto/swing-people)"))
 def test_walker_swing_ends_like_walking(overground):
     """Terminal swing as in people (Perry & Burnfield): knee within 10° of extension at heel
     strike, ankle dorsiflexion under 15° through the last quarter of swing (people: ~5° and
@@ -328,12 +330,13 @@ def _truth_moment_cycles(z, meta, joint: str, side: str, percent: np.ndarray) ->
 
 
 @pytest.mark.xfail(strict=True, reason=(
-    "the walker's joint moments are not yet like people's: in mid-swing its foot, pitched up too "
-    "far, rides high, the knee stays flexed and the hip flexes past people's and comes back "
-    "(hip moment in swing to ±1.4 N·m/kg; the normative band there is −0.2…+0.5), the stance "
-    "hip answers it, and its ankle moment peaks at 2.4 N·m/kg (people 1.0–1.5): see the note "
-    "of stop 17; a swing shaped on people's angles (stop 18, branch proto/swing-reference) "
-    "brought the band scores to 0.59 / 0.80 / 0.71 but put the forefoot through the floor"))
+    "the walker's joint moments are not yet like people's: the hip moment reaches +1.9 N·m/kg in "
+    "loading response (people ~0.5) and ±1.4 in swing, and the ankle moment 2.4 (people "
+    "1.0–1.5). Stop 19: at 8–12 % of the cycle the leading foot's COP is 0.17–0.20 m ahead of "
+    "the hip with no braking force (+0.04…−0.01 BW; people's braking peaks, ~−0.2 BW, at "
+    "10–15 %), and the walker's braking peaks at ~30 %; a people-like COP progression brought the "
+    "ankle band to 0.98 but the hip stayed at 0.35 (branch proto/swing-people; stop 18: "
+    "proto/swing-reference)"))
 def test_walker_moments_look_like_walking(overground, data):
     """The walker's exact sagittal hip, knee and ankle moments, mean over its cycles per side,
     lie within the Schwartz et al. (2008) free-speed band (real, ``data/norms``) widened by
