@@ -293,8 +293,9 @@ def _sagittal_angles(z, side: str):
     "but their heel clears the floor by ~15 mm in terminal swing and lands moving (the walker's "
     "C3 rest-to-rest contact makes it skim at 0 mm, so the swing leg reaches full length before "
     "heel strike and caps the pelvis), their heel rises from ~0.4 of stance, and their ankle's "
-    "forward speed has one peak, not the walker's two; a swing fitted to theirs reached 8° and "
-    "18° (branch proto/swing-people)"))
+    "forward speed has one peak, not the walker's two. A walker built on those (branch "
+    "proto/walker-people-swing) passes this test (7.3°, 11°) but halves the WBAM ranges, and "
+    "three pipeline-accuracy tests then fail (transverse WBAM range 7.7 % off under noise)"))
 def test_walker_swing_ends_like_walking(overground):
     """Terminal swing as in people (Perry & Burnfield): knee within 10° of extension at heel
     strike, ankle dorsiflexion under 15° through the last quarter of swing (people: ~5° and
@@ -335,8 +336,8 @@ def _truth_moment_cycles(z, meta, joint: str, side: str, percent: np.ndarray) ->
     "1.0–1.5). Stop 19: at 8–12 % of the cycle the leading foot's COP is 0.17–0.20 m ahead of "
     "the hip with no braking force (+0.04…−0.01 BW; people's braking peaks, ~−0.2 BW, at "
     "10–15 %), and the walker's braking peaks at ~30 %; a people-like COP progression brought the "
-    "ankle band to 0.98 but the hip stayed at 0.35 (branch proto/swing-people; stop 18: "
-    "proto/swing-reference)"))
+    "ankle band to 0.98 but the hip stayed at 0.35; the walker of branch "
+    "proto/walker-people-swing reaches 0.35 / 0.78 / 0.82 (stop 18: proto/swing-reference)"))
 def test_walker_moments_look_like_walking(overground, data):
     """The walker's exact sagittal hip, knee and ankle moments, mean over its cycles per side,
     lie within the Schwartz et al. (2008) free-speed band (real, ``data/norms``) widened by
