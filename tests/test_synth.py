@@ -290,10 +290,11 @@ def _sagittal_angles(z, side: str):
     "the walker's swing is not yet like people's: the knee is ~18° at heel strike (people ~5°) "
     "and the ankle reaches ~35° of dorsiflexion in late swing (people 0–5°). Stop 19 measured "
     "people's swing (c3d.org's Qualisys sample): their stance ends are close to the walker's, "
-    "but their heel clears the floor by ~15 mm in terminal swing and lands moving (the walker's "
-    "C3 rest-to-rest contact makes it skim at 0 mm, so the swing leg reaches full length before "
-    "heel strike and caps the pelvis), their heel rises from ~0.4 of stance, and their ankle's "
-    "forward speed has one peak, not the walker's two. A walker built on those (branch "
+    "but their heel rises from ~0.4 of stance (the walker's at 0.65, so at the other heel strike "
+    "its trailing leg, at its 14° knee target, sets the pelvis height and leaves the leading knee "
+    "at 18°), their heel clears the floor by ~15 mm in terminal swing and lands moving (the "
+    "walker's, C3 rest to rest, skims at ≤ 0.5 mm for the last 6 % of the cycle), and their "
+    "ankle's forward speed has one peak, not the walker's two. A walker built on those (branch "
     "proto/walker-people-swing) passes this test (7.3°, 11°) but halves the WBAM ranges, and "
     "three pipeline-accuracy tests then fail (transverse WBAM range 7.7 % off under noise)"))
 def test_walker_swing_ends_like_walking(overground):
