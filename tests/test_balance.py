@@ -176,13 +176,16 @@ def test_limits_and_margins_noise_free_equal_truth_metrics(quiet):
 def test_walk_against_truth_with_default_noise(session, noisy_walk):
     """Default noise, markers and plates low-passed at :data:`BODY_CUTOFF_HZ` for the body's
     dynamics: per-cycle sagittal and transverse WBAM ranges within 5 % of the truth's (issue;
-    measured on this seed within 0.4 % and 2.2 %; noise-free the filter takes 0.8 % of the
-    sagittal ones; the frontal ones, which miss the issue's 5 %, in the test below);
+    measured on this seed −0.3…+0.3 % and −4.0…−1.6 %; over seeds 3–8, 36 cycles, −1.3…+0.7 %
+    and −5.6…+5.1 %: three transverse ranges, on seeds 5 and 6, are 5.1–5.6 % off, since the
+    walker's transverse range, now a person's size (0.0037 of M·h·√(g·h)), is 0.6 of what it was;
+    noise-free the filter takes 0.7–0.9 % and 0.7–1.2 %; the frontal ones in the test below);
     loading and push-off RCOF peaks within 0.01 (issue) of the same definition applied to the
     exact foot loads; the sagittal placement limit within 1 % of stride (issue) and the frontal
     one within 5 % of step width of the limits computed from the exact H, COM and COPs; the MoS
     as close as the body model's COM and velocity allow. At the pipeline's default 6 Hz the
-    filter takes 3–4 % of the sagittal WBAM ranges."""
+    filter takes 3.0–3.3 % of the sagittal WBAM ranges, 4.8–5.1 % of the frontal and 5.3–5.7 %
+    of the transverse ones (noise-free)."""
     z, meta = _truth(session, "walk01")
     b, rows, g, jl, fm = noisy_walk
     m = meta["subject"]["mass_kg"]
@@ -223,15 +226,13 @@ def test_walk_against_truth_with_default_noise(session, noisy_walk):
     assert (np.abs(mos_err) <= bound + 0.0002).all()
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "issue criterion not met: the frontal WBAM range is small (0.0057 of M·h·√(g·h) with the "
-    "pelvis and arms in their normal phases), so 0.5 mm marker noise moves it by up to 9 % at "
-    "10 Hz (seeds 3–8: −3.8…+9.0 %; noise-free +0.5 %), and a lower cut-off trades the noise "
-    "for the filter's loss (8 Hz: −5.3…+4.0 %, one cycle of 36 over 5 %; 7.5 Hz: −5.9…+2.2 %; "
-    "7 Hz: −6.9…0 %; 6 Hz: −7.7…−11.0 %): no cut-off from 6 to 10 Hz keeps every cycle within 5 %"))
 def test_frontal_wbam_range_at_default_noise(session, noisy_walk):
     """The issue's 5 % for the per-cycle frontal WBAM ranges at default noise (the sagittal and
-    transverse ones meet it, in the test above)."""
+    transverse ones in the test above); measured on this seed −1.2…+2.1 %, over seeds 3–8
+    (36 cycles) −3.3…+4.2 %, noise-free −0.4…−0.8 %. Until the walker's trunk and head moved as
+    a person's (:data:`gaitlab.synth.walker.UPPER_BODY`) its frontal range was 0.0057 of
+    M·h·√(g·h), about 0.6 of a person's, and 0.5 mm of marker noise moved it by up to 9 % (seeds 3–8:
+    −3.8…+9.0 %; no cut-off from 6 to 10 Hz kept every cycle within 5 %); it is now 0.011."""
     z, meta = _truth(session, "walk01")
     b, rows, g, jl, fm = noisy_walk
     errs = _wbam_range_errors(z, meta, rows, g)

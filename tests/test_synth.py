@@ -254,8 +254,10 @@ def test_walker_looks_like_walking(overground):
     swing = np.degrees(np.ptp(np.arctan2(rel[:, 0, 2], rel[:, 2, 2])))
     assert swing > 20
     # phases as in people (Perry & Burnfield; the Schwartz 2008 pelvis norms): at each heel
-    # strike the leading side of the pelvis is forward and that side's arm is back; through
-    # single support the stance side of the pelvis is higher (the swing side drops)
+    # strike the leading side of the pelvis is forward and that side's arm is back; in loading
+    # response the stance side of the pelvis is higher (the swing side drops): from 6 to 24 % of
+    # the cycle, where the whole Schwartz band (mean ± 1 SD) of obliquity is above zero (the
+    # mean crosses zero at 32 %; by 34–40 % the stance side is a little lower)
     o = {name: z["origin"][:, SEGMENTS.index(name)] for name in
          ("thigh_l", "thigh_r", "upper_arm_l", "upper_arm_r", "forearm_l", "forearm_r")}
     for side, other in (("l", "r"), ("r", "l")):
@@ -265,7 +267,7 @@ def test_walker_looks_like_walking(overground):
         assert (o[f"forearm_{side}"][i, 0] < o[f"upper_arm_{side}"][i, 0]).all()
         assert (o[f"forearm_{other}"][i, 0] > o[f"upper_arm_{other}"][i, 0]).all()
         for a, b in zip(strikes[:-1], strikes[1:]):
-            ss = (t >= a + 0.15 * (b - a)) & (t <= a + 0.4 * (b - a))
+            ss = (t >= a + 0.06 * (b - a)) & (t <= a + 0.24 * (b - a))
             assert (o[f"thigh_{side}"][ss, 2] > o[f"thigh_{other}"][ss, 2]).mean() > 0.9
     bw = meta["subject"]["mass_kg"] * G
     peak = (z["foot_force_left"][:, 2].max()) / bw
@@ -287,16 +289,17 @@ def _sagittal_angles(z, side: str):
 
 
 @pytest.mark.xfail(strict=True, reason=(
-    "the walker's swing is not yet like people's: the knee is ~18° at heel strike (people ~5°) "
-    "and the ankle reaches ~35° of dorsiflexion in late swing (people 0–5°). Stop 19 measured "
-    "people's swing (c3d.org's Qualisys sample): their stance ends are close to the walker's, "
-    "but their heel rises from ~0.4 of stance (the walker's at 0.65, so at the other heel strike "
-    "its trailing leg, at its 14° knee target, sets the pelvis height and leaves the leading knee "
-    "at 18°), their heel clears the floor by ~15 mm in terminal swing and lands moving (the "
-    "walker's, C3 rest to rest, skims at ≤ 0.5 mm for the last 6 % of the cycle), and their "
-    "ankle's forward speed has one peak, not the walker's two. A walker built on those (branch "
-    "proto/walker-people-swing) passes this test (7.3°, 11°) but halves the WBAM ranges, and "
-    "three pipeline-accuracy tests then fail (transverse WBAM range 7.7 % off under noise)"))
+    "the walker's swing is not yet like people's: the knee is ~20° at heel strike (people ~5°) "
+    "and the ankle reaches ~33° of dorsiflexion in late swing (people 0–5°). Stop 19 measured "
+    "people's swing (c3d.org's Qualisys sample): their heel rises from ~0.4 of stance (the "
+    "walker's at 0.65, so at the other heel strike its trailing leg, at its 14° knee target, sets "
+    "the pelvis height and leaves the leading knee bent), their heel clears the floor by ~15 mm "
+    "in terminal swing and lands moving (the walker's, C3 rest to rest, skims at ≤ 0.5 mm for the "
+    "last 6 % of the cycle), and their ankle's forward speed peaks late, at 65 % of swing (the "
+    "walker's at 30 %). A walker built on those (branch proto/walker-people-swing) passes this "
+    "test (7.3°, 11°) only by walking crouched: its knee is at 18–24° from 10 to 40 % of the "
+    "cycle and 41° at 50 % (Schwartz 2008 means: 19…6° and 12°), its thigh never extends past "
+    "vertical (people's reaches ~18°), and it halves the sagittal WBAM range"))
 def test_walker_swing_ends_like_walking(overground):
     """Terminal swing as in people (Perry & Burnfield): knee within 10° of extension at heel
     strike, ankle dorsiflexion under 15° through the last quarter of swing (people: ~5° and
@@ -316,6 +319,72 @@ def test_walker_swing_ends_like_walking(overground):
             assert ankle[late].max() < 15
 
 
+def _zxy_angles(R: np.ndarray) -> np.ndarray:
+    """(n, 3) deg: rotation, obliquity and tilt of lab_from_segment ``R`` (n, 3, 3) read as
+    Rz(rotation) Rx(obliquity) Ry(tilt), the walker's Cardan sequence."""
+    obl = np.arcsin(np.clip(R[:, 2, 1], -1, 1))
+    return np.degrees(np.column_stack([np.arctan2(-R[:, 0, 1], R[:, 1, 1]), obl,
+                                       np.arctan2(-R[:, 2, 0], R[:, 2, 2])]))
+
+
+def _harmonics(phase: np.ndarray, y: np.ndarray, orders, trend: bool) -> dict:
+    """Least-squares (cos, sin) coefficients of ``orders`` of ``y`` against ``phase`` (cycles),
+    with a mean and, if ``trend``, a linear drift (the subject's slow turn) fitted alongside."""
+    cols = [np.ones_like(phase)] + [f(2 * np.pi * k * phase) for k in orders for f in (np.cos, np.sin)]
+    if trend:
+        cols.append(phase - phase.mean())
+    c, *_ = np.linalg.lstsq(np.column_stack(cols), y, rcond=None)
+    return {k: (c[1 + 2 * i], c[2 + 2 * i]) for i, k in enumerate(orders)}
+
+
+@pytest.mark.shared_data
+def test_upper_body_is_the_measured_one(data):
+    """The walker's pelvis, trunk and head (:data:`gaitlab.synth.walker.UPPER_BODY`) are the
+    harmonic fits they say they are, re-derived here from the files: the pelvis from the mean
+    of the Schwartz et al. (2008) free-speed bands (PiG obliquity as is, PiG rotation negated:
+    the walker's rotation is + turning left), the trunk and head from the IOR segments the
+    pipeline tracks in c3d.org's Qualisys sample, over its 1.5 strides (left heel strike to the
+    second right one; phase from the detected heel strikes, a linear drift removed). Each
+    coefficient within 0.005° (half the table's rounding to 0.01°)."""
+    import gaitlab
+    from gaitlab.dynamics import joint_loads
+    from gaitlab.events import gait_events
+    from gaitlab.forceplates import wrenches
+    from gaitlab.joints import joint_centres
+    from gaitlab.signal import filtered_markers
+    from gaitlab.synth.walker import UPPER_BODY
+    orders = {"yaw": (1, 3), "roll": (1, 3), "pitch": (2, 4)}
+    got = {}
+    pel = json.loads((data / "norms" / "Schwartz2008.json").read_text())["Schwartz2008"]["Free"]["PelvisAngles"]
+    for comp, angle, sign in (("X", "pitch", 1.0), ("Y", "roll", 1.0), ("Z", "yaw", -1.0)):
+        b = np.asarray(pel[comp], float)
+        got[("pelvis", angle)] = _harmonics(b[:, 0] / 100, sign * (b[:, 1] + b[:, 2]) / 2, orders[angle], False)
+    from gaitlab.tracking import segment_poses
+    t = gaitlab.read_trial(data / "c3d" / "other" / "Qualisys.c3d")
+    fm = filtered_markers(t)
+    w = wrenches(t, fm)
+    g = gait_events(t, fm, w)
+    jl = joint_loads(t, fm, joint_centres(t, fm, segment_poses(t, fm)), w, g)
+    lhs, rhs = g.events.of("foot_strike", "left"), g.events.of("foot_strike", "right")
+    knots = np.sort(np.concatenate([lhs, rhs]))
+    assert len(lhs) == 2 and len(rhs) == 2 and knots[0] == lhs[0]     # L R L R
+    phase_at = 0.5 * np.arange(len(knots))
+    sel = (w.time >= knots[0]) & (w.time <= knots[-1])
+    phase = np.interp(w.time[sel], knots, phase_at)
+    for seg in ("trunk", "head"):
+        a = _zxy_angles(jl.states[seg].rotation[sel])
+        for j, angle in enumerate(("yaw", "roll", "pitch")):
+            got[(seg, angle)] = _harmonics(phase, a[:, j], orders[angle], True)
+    worst = 0.0
+    for (seg, angle), h in got.items():
+        table = UPPER_BODY[seg][angle][1]
+        assert set(table) == set(h), (seg, angle)
+        for k, (a, b) in h.items():
+            print(seg, angle, k, np.round((a, b), 3), table[k])
+            worst = max(worst, abs(a - table[k][0]), abs(b - table[k][1]))
+    assert worst <= 0.0051, worst
+
+
 #: Plug-in Gait's names of the Schwartz et al. (2008) moment bands, per joint
 _PIG_MOMENT = {"hip": "HipMoment", "knee": "KneeMoment", "ankle": "AnkleMoment"}
 
@@ -332,13 +401,14 @@ def _truth_moment_cycles(z, meta, joint: str, side: str, percent: np.ndarray) ->
 
 
 @pytest.mark.xfail(strict=True, reason=(
-    "the walker's joint moments are not yet like people's: the hip moment reaches +1.9 N·m/kg in "
-    "loading response (people ~0.5) and ±1.4 in swing, and the ankle moment 2.4 (people "
-    "1.0–1.5). Stop 19: at 8–12 % of the cycle the leading foot's COP is 0.17–0.20 m ahead of "
-    "the hip with no braking force (+0.04…−0.01 BW; people's braking peaks, ~−0.2 BW, at "
-    "10–15 %), and the walker's braking peaks at ~30 %; a people-like COP progression brought the "
-    "ankle band to 0.98 but the hip stayed at 0.35; the walker of branch "
-    "proto/walker-people-swing reaches 0.35 / 0.78 / 0.82 (stop 18: proto/swing-reference)"))
+    "the walker's joint moments are not yet like people's: the hip moment swings three times a "
+    "stride between +1.2…+1.6 N·m/kg (at 7, 40 and 78 % of the cycle) and −1.3…−1.4 (at 29, 57 "
+    "and 90 %), swing included (people: an extensor 0.5–1.0 in loading response, a flexor ~−0.8 "
+    "at 50 %, near 0 in swing), and the ankle moment "
+    "reaches 2.5 (people 1.0–1.5). Stop 19: at 8–12 % of the cycle the leading foot's COP is "
+    "0.17–0.20 m ahead of the hip with no braking force (people's braking peaks, ~−0.2 BW, at "
+    "10–15 %); a people-like COP progression brought the ankle band to 0.98 but the hip stayed "
+    "at 0.35; the walker of branch proto/walker-people-swing reaches 0.35 / 0.78 / 0.82"))
 def test_walker_moments_look_like_walking(overground, data):
     """The walker's exact sagittal hip, knee and ankle moments, mean over its cycles per side,
     lie within the Schwartz et al. (2008) free-speed band (real, ``data/norms``) widened by
@@ -347,8 +417,9 @@ def test_walker_moments_look_like_walking(overground, data):
     style; the 80 % lets a few points of the band's steepest stretches go, where a couple of
     percent of timing moves a curve out. A real walker passes: gait-pig's Plug-in Gait moments
     (gait-raw's subject, 1–2 cycles a side) are inside at 0.82–1.00 of the points. The walker
-    (seed 1) is at 0.24 (hip), 0.47 (knee) and 0.69 (ankle), both sides (before its forefoot
-    rolled off, 0.37, 0.69 and 0.65)."""
+    (seed 1) is at 0.24 (hip), 0.49 (knee) and 0.69–0.71 (ankle) (before its trunk and head
+    moved as a person's, 0.24, 0.47 and 0.69; before its forefoot rolled off, 0.37, 0.69 and
+    0.65)."""
     norms = json.loads((data / "norms" / "Schwartz2008.json").read_text())["Schwartz2008"]["Free"]
     z, meta = _truth(overground, "walk01"), _meta(overground)
     inside = {}

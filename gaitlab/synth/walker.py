@@ -12,8 +12,9 @@ so velocities and accelerations are exact):
    elevation follow septic Hermite curves from the toe-off state to the next heel-strike state
    (value, velocity, acceleration, jerk), so the path is C3 through both events, with an
    early-swing lift, lead and toe-up pitch and a late-swing lag (:data:`LATE_LAG`).
-2. Pelvis. Prescribed orientation (tilt, obliquity, rotation, in people's phases: the stance
-   side higher through single support, the leading side forward at heel strike). Its
+2. Pelvis. Prescribed orientation (tilt, obliquity, rotation: the Schwartz et al. 2008 mean
+   curves, :data:`UPPER_BODY`; the stance side higher in loading response, the leading side
+   forward at heel strike). Its
    horizontal path is solved on a periodic grid, by conjugate gradients in Fourier space
    (:func:`_solve_pelvis`), so that the whole-body centre of pressure follows the
    force-weighted nominal heel-to-toe path of the feet in contact (the COP lies under the
@@ -22,8 +23,8 @@ so velocities and accelerations are exact):
    smoothed and kept low enough for every leg to reach its foot.
 3. Legs by inverse kinematics from the hip joint centres to the ankles (knee a hinge, in the
    plane of the hip–ankle line and the foot's forward axis); trunk, head and arms by
-   prescribed joint rotations (:func:`upper_rotations`: the trunk counter-rotates against the
-   pelvis, each arm swings against its own leg).
+   prescribed rotations (:func:`upper_rotations`: the trunk and head as a person's, measured,
+   the trunk counter-rotating against the pelvis; each arm swings against its own leg).
 4. Ground reactions from the whole-body dynamics: F = Σ mᵢ(aᵢ + g ẑ) − F_ext, and the moment
    about the COM from dH/dt. They are shared between the feet in double support by the weight
    shift G(t) (0 at heel strike, 1 at the other foot's toe off; see :func:`_loads`). The net
@@ -264,8 +265,15 @@ SWING_LEAD = 0.05
 #: lag peaks (profile u^m (1 − u)⁴: C3 at heel strike). Without it the foot, whose septic path
 #: is flat for its last ~15 %, reached its footprint early and waited there while the hip caught
 #: up: the swing leg straightened ~60 ms before heel strike and flexed again, and the body was
-#: thrown up (vertical force bursts of 1.5–1.9 BW, a 40 ms transient in the hip moment)
-LATE_LAG, LATE_PEAK = 0.08, 0.75
+#: thrown up (vertical force bursts of 1.5–1.9 BW, a 40 ms transient in the hip moment). Too
+#: much lag and the foot falls back and catches up again: at 0.08 m its forward speed had a
+#: second peak late in swing (1.5 → 2.3 m/s at 60–80 % of swing; people's has one, measured on
+#: c3d.org's Qualisys sample), and the catching-up put a 1.7 N·m/kg transient into the other
+#: leg's hip moment at 40 % of its cycle, above its loading peak (with the trunk and head of
+#: :data:`UPPER_BODY`). At 0.06 m the second peak is half as high (1.7 → 2.1 m/s) and the
+#: transient stays below the loading peak (hip moment energy above 6 Hz 5 %, 8 % at 0.08 m);
+#: less lag brings the burst back (peak Fz 1.30, 1.32, 1.36 BW at 0.08, 0.06, 0.04 m; 1.25 m/s)
+LATE_LAG, LATE_PEAK = 0.06, 0.75
 #: how far (rad) the swing foot pitches up from its Hermite path early in swing (same profile)
 SWING_PITCH_UP = np.deg2rad(25.0)
 
@@ -523,21 +531,46 @@ def _reach(geo: Geometry, knee_deg):
     return np.sqrt(L1 ** 2 + L2 ** 2 + 2 * L1 * L2 * np.cos(np.deg2rad(knee_deg)))
 
 
+#: The pelvis, trunk and head orientations in the lab over the stride (deg; the left heel
+#: strikes at phase 0): per segment and angle of the z-x-y Cardan sequence (rotation about the
+#: vertical, + turning left; obliquity/roll about the walking direction, + left side up, the
+#: segment's top tipping to the right; tilt/pitch, + anterior), the mean and the (cos, sin)
+#: coefficients of harmonics 1 and 3 (rotation, obliquity: they change sign from step to step)
+#: or 2 and 4 (tilt: the same each step). The pelvis is the mean curve of Schwartz et al.
+#: (2008, free speed: ``data/norms``); the trunk and head are what the subject of c3d.org's
+#: Qualisys sample did (IOR full-body markers, 1.5 strides at 1.47 m/s: trunk rotation ±5.4°
+#: against the pelvis's ±4.3°, the trunk leaning 1.5° towards the leading leg at each heel
+#: strike, the head within ±1.5° of level). The means are the walker's own upright posture
+#: (pelvis tilt 10°, trunk lean 4°, head 2°), not the subject's. Both fits are re-derived from
+#: the files by ``tests/test_synth.py::test_upper_body_is_the_measured_one``.
+UPPER_BODY = {
+    "pelvis": {"yaw": (0.0, {1: (-3.75, -2.10), 3: (-0.35, 0.37)}),
+               "roll": (0.0, {1: (1.85, 2.12), 3: (-1.19, 0.22)}),
+               "pitch": (10.0, {2: (0.41, -0.72), 4: (0.15, -0.03)})},
+    "trunk": {"yaw": (0.0, {1: (4.98, -2.15), 3: (-0.02, 0.42)}),
+              "roll": (0.0, {1: (-1.47, -0.26), 3: (0.28, -0.11)}),
+              "pitch": (4.0, {2: (1.03, -1.32), 4: (0.27, -0.30)})},
+    "head": {"yaw": (0.0, {1: (2.03, -0.96), 3: (0.33, -0.06)}),
+             "roll": (0.0, {1: (-0.22, 0.72), 3: (-0.16, 0.59)}),
+             "pitch": (2.0, {2: (0.23, -1.22), 4: (0.01, -0.10)})},
+}
+
+
+def _upper_angle(t: J.Jet, omega: float, mean: float, harmonics: dict) -> J.Jet:
+    coeffs = [np.deg2rad(mean)] + [tuple(np.deg2rad(harmonics.get(k, (0.0, 0.0))))
+                                   for k in range(1, max(harmonics) + 1)]
+    return J.fourier(t, omega, coeffs)
+
+
 def upper_rotations(t: J.Jet, p: WalkerParams) -> dict:
     """The rotations (segment → Jet (n, 3, 3)) of the pelvis, trunk, head and arms: prescribed
-    functions of time that do not depend on the pelvis path, so a solve computes them once."""
+    functions of time that do not depend on the pelvis path, so a solve computes them once.
+    The pelvis, trunk and head follow :data:`UPPER_BODY` in the lab; the arms swing relative to
+    the trunk."""
     w = 2 * np.pi / p.stride_time
-    # pelvis (the left heel strikes at t = 0): anterior tilt 10° ± 2°; obliquity ±4°, the side
-    # in stance higher through single support (the swing side drops), left side up at 25 %;
-    # rotation ±4°, the leading side forward at its heel strike (left forward at 0 %)
-    tilt = J.fourier(t, w, [np.deg2rad(10.0), (0.0, 0.0), (np.deg2rad(2.0), 0.0)])
-    obl = J.fourier(t, w, [0.0, (0.0, np.deg2rad(4.0))])
-    yaw = J.fourier(t, w, [0.0, (np.deg2rad(-4.0), 0.0)])
-    R_p = cardan("zxy", yaw, obl, tilt)
-    # trunk: lean 4°, counter-rotation, small lateral flexion; head keeps nearly level
-    R_t = J.matmul(R_p, cardan("zxy", -1.3 * yaw, -0.5 * obl, -0.4 * tilt + np.deg2rad(-2.0)))
-    R_h = J.matmul(R_t, cardan("zxy", 0.6 * yaw, 0.3 * obl, J.const(np.full(t.shape, np.deg2rad(-2.0)))))
-    R = {"pelvis": R_p, "trunk": R_t, "head": R_h}
+    R = {seg: cardan("zxy", *(_upper_angle(t, w, *UPPER_BODY[seg][a]) for a in ("yaw", "roll", "pitch")))
+         for seg in ("pelvis", "trunk", "head")}
+    R_t = R["trunk"]
     for side, sg in (("left", "_l"), ("right", "_r")):
         ph = np.pi if side == "left" else 0.0
         # arms swing opposite to the ipsilateral leg (the left arm back at the left heel strike):
