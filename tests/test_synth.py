@@ -385,6 +385,95 @@ def test_upper_body_is_the_measured_one(data):
     assert worst <= 0.0051, worst
 
 
+_PLANES = ("frontal", "sagittal", "transverse")
+
+
+@pytest.fixture(scope="module")
+def wbam_person_and_walker(data):
+    """Per-plane WBAM ranges (normalised by M·V·h_COM, Herr & Popovic 2008) of the subject of
+    c3d.org's Qualisys sample, through the pipeline's IOR full-body model, one cycle a side
+    (heel strike to heel strike), and of the walker at that subject's speed and cadence, scaled
+    to the subject's mean COM height, over one stride; with the walker's H per segment group."""
+    import gaitlab
+    from gaitlab.balance import angular_momentum
+    from gaitlab.dynamics import joint_loads
+    from gaitlab.events import gait_events
+    from gaitlab.forceplates import wrenches
+    from gaitlab.joints import joint_centres
+    from gaitlab.signal import filtered_markers
+    from gaitlab.synth.walker import WalkerParams, generate_walk
+    from gaitlab.tracking import segment_poses
+    t = gaitlab.read_trial(data / "c3d" / "other" / "Qualisys.c3d")
+    fm = filtered_markers(t)
+    w = wrenches(t, fm)
+    g = gait_events(t, fm, w)
+    jl = joint_loads(t, fm, joint_centres(t, fm, segment_poses(t, fm)), w, g)
+    am = angular_momentum(jl.states)
+    person, cycle_s, speeds, com_z = [], [], [], []
+    for side in ("left", "right"):
+        fs = g.events.of("foot_strike", side)
+        sel = (w.time >= fs[0]) & (w.time <= fs[1])
+        V, hc = am.com_vel[sel, 0].mean(), am.com[sel, 2].mean()
+        person.append(np.ptp(am.H[sel], axis=0) / (am.mass * V * hc))
+        cycle_s.append(fs[1] - fs[0])
+        speeds.append(V)
+        com_z.append(hc)
+    V, cadence, hc = float(np.mean(speeds)), 120.0 / float(np.mean(cycle_s)), float(np.mean(com_z))
+
+    def walk(height):
+        p = WalkerParams(speed=V, cadence=cadence, height=height)
+        wk = generate_walk(p, duration=p.stride_time, rate=500.0)
+        return p, wk, wk.dyn.com.v[:, 2].mean()
+    _, _, h0 = walk(1.75)
+    p, wk, hw = walk(1.75 * hc / h0)
+    norm = p.mass * p.speed * hw
+    legs = ("thigh", "shank", "foot", "toes")
+    groups = {"swing+stance legs": [k for k in wk.dyn.H_seg if k.split("_")[0] in legs],
+              "trunk+head": ["trunk", "head"]}
+    parts = {g_: sum(wk.dyn.H_seg[k] for k in ks) / norm for g_, ks in groups.items()}
+    out = {"person": np.array(person), "walker": np.ptp(wk.dyn.H, axis=0) / norm,
+           "walker_parts": {g_: np.ptp(v, axis=0) for g_, v in parts.items()},
+           "speed": V, "cadence": cadence, "height": p.height}
+    print({k: np.round(v, 4) if isinstance(v, np.ndarray) else v for k, v in out.items()})
+    return out
+
+
+@pytest.mark.shared_data
+def test_walker_frontal_and_transverse_wbam_like_a_persons(wbam_person_and_walker):
+    """The walker's frontal and transverse WBAM ranges within a factor of 1.5 of a person's:
+    the subject of c3d.org's Qualisys sample (measured 0.052–0.053 frontal, 0.022–0.025
+    transverse, M·V·h_COM), the walker at that subject's 1.45 m/s and 125 steps/min, scaled to
+    the subject's COM height (1.60 m tall; measured 0.057 and 0.030: 1.08–1.09 and 1.18–1.36 of
+    the subject's). The factor allows for one subject and one
+    stride a side, measured through the pipeline's own model, against one walker's style; it
+    separates a person's size from what the walker had before its trunk and head moved as that
+    subject's did (frontal about 0.6 of the subject's, transverse 1.6–1.9 of it)."""
+    r = wbam_person_and_walker
+    for k, plane in enumerate(_PLANES):
+        if plane == "sagittal":
+            continue
+        ratio = r["walker"][k] / r["person"][:, k]
+        print(plane, "walker / person", np.round(ratio, 2))
+        assert ((ratio > 1 / 1.5) & (ratio < 1.5)).all(), (plane, ratio)
+
+
+@pytest.mark.shared_data
+@pytest.mark.xfail(strict=True, reason=(
+    "the walker's sagittal WBAM range is 2.9× the subject's (0.151 against 0.052 of M·V·h_COM): "
+    "its two legs' momenta do not cancel as a person's do. 10 % of the cycle after its toe off "
+    "the walker's swing leg carries 1.75× the subject's sagittal momentum (−0.126 against −0.072) "
+    "and by 20 % it has lost two thirds of it (the subject's still −0.070): the walker's swing "
+    "foot accelerates forward at ~40 m/s² at toe off (people's at 14–17) and its forward speed "
+    "peaks at 30 % of the swing (people's at ~65 %); at that moment H is −0.083 (the subject's "
+    "−0.015)"))
+def test_walker_sagittal_wbam_like_a_persons(wbam_person_and_walker):
+    """As the test above, for the sagittal range."""
+    r = wbam_person_and_walker
+    ratio = r["walker"][1] / r["person"][:, 1]
+    print("sagittal walker / person", np.round(ratio, 2), r["walker_parts"])
+    assert ((ratio > 1 / 1.5) & (ratio < 1.5)).all(), ratio
+
+
 #: Plug-in Gait's names of the Schwartz et al. (2008) moment bands, per joint
 _PIG_MOMENT = {"hip": "HipMoment", "knee": "KneeMoment", "ankle": "AnkleMoment"}
 
