@@ -538,7 +538,7 @@ def _reach(geo: Geometry, knee_deg):
 #: coefficients of harmonics 1 and 3 (rotation, obliquity: they change sign from step to step)
 #: or 2 and 4 (tilt: the same each step). The pelvis is the mean curve of Schwartz et al.
 #: (2008, free speed: ``data/norms``); the trunk and head are what the subject of c3d.org's
-#: Qualisys sample did (IOR full-body markers, 1.5 strides at 1.47 m/s: trunk rotation ±5.4°
+#: Qualisys sample did (IOR full-body markers, 1.5 strides at 1.45 m/s: trunk rotation ±5.4°
 #: against the pelvis's ±4.3°, the trunk leaning 1.5° towards the leading leg at each heel
 #: strike, the head within ±1.5° of level). The means are the walker's own upright posture
 #: (pelvis tilt 10°, trunk lean 4°, head 2°), not the subject's. Both fits are re-derived from
