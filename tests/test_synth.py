@@ -337,8 +337,27 @@ def _harmonics(phase: np.ndarray, y: np.ndarray, orders, trend: bool) -> dict:
     return {k: (c[1 + 2 * i], c[2 + 2 * i]) for i, k in enumerate(orders)}
 
 
+@pytest.fixture(scope="module")
+def qualisys_body(data):
+    """c3d.org's Qualisys sample through the pipeline to its IOR full-body model: (wrenches,
+    gait events, joint loads with the segment states), shared by the tests that compare the
+    walker with that subject."""
+    import gaitlab
+    from gaitlab.dynamics import joint_loads
+    from gaitlab.events import gait_events
+    from gaitlab.forceplates import wrenches
+    from gaitlab.joints import joint_centres
+    from gaitlab.signal import filtered_markers
+    from gaitlab.tracking import segment_poses
+    t = gaitlab.read_trial(data / "c3d" / "other" / "Qualisys.c3d")
+    fm = filtered_markers(t)
+    w = wrenches(t, fm)
+    g = gait_events(t, fm, w)
+    return w, g, joint_loads(t, fm, joint_centres(t, fm, segment_poses(t, fm)), w, g)
+
+
 @pytest.mark.shared_data
-def test_upper_body_is_the_measured_one(data):
+def test_upper_body_is_the_measured_one(data, qualisys_body):
     """The walker's pelvis, trunk and head (:data:`gaitlab.synth.walker.UPPER_BODY`) are the
     harmonic fits they say they are, re-derived here from the files: the pelvis from the mean
     of the Schwartz et al. (2008) free-speed bands (PiG obliquity as is, PiG rotation negated:
@@ -346,12 +365,6 @@ def test_upper_body_is_the_measured_one(data):
     pipeline tracks in c3d.org's Qualisys sample, over its 1.5 strides (left heel strike to the
     second right one; phase from the detected heel strikes, a linear drift removed). Each
     coefficient within 0.005° (half the table's rounding to 0.01°)."""
-    import gaitlab
-    from gaitlab.dynamics import joint_loads
-    from gaitlab.events import gait_events
-    from gaitlab.forceplates import wrenches
-    from gaitlab.joints import joint_centres
-    from gaitlab.signal import filtered_markers
     from gaitlab.synth.walker import UPPER_BODY
     orders = {"yaw": (1, 3), "roll": (1, 3), "pitch": (2, 4)}
     got = {}
@@ -359,12 +372,7 @@ def test_upper_body_is_the_measured_one(data):
     for comp, angle, sign in (("X", "pitch", 1.0), ("Y", "roll", 1.0), ("Z", "yaw", -1.0)):
         b = np.asarray(pel[comp], float)
         got[("pelvis", angle)] = _harmonics(b[:, 0] / 100, sign * (b[:, 1] + b[:, 2]) / 2, orders[angle], False)
-    from gaitlab.tracking import segment_poses
-    t = gaitlab.read_trial(data / "c3d" / "other" / "Qualisys.c3d")
-    fm = filtered_markers(t)
-    w = wrenches(t, fm)
-    g = gait_events(t, fm, w)
-    jl = joint_loads(t, fm, joint_centres(t, fm, segment_poses(t, fm)), w, g)
+    w, g, jl = qualisys_body
     lhs, rhs = g.events.of("foot_strike", "left"), g.events.of("foot_strike", "right")
     knots = np.sort(np.concatenate([lhs, rhs]))
     assert len(lhs) == 2 and len(rhs) == 2 and knots[0] == lhs[0]     # L R L R
@@ -385,29 +393,15 @@ def test_upper_body_is_the_measured_one(data):
     assert worst <= 0.0051, worst
 
 
-_PLANES = ("frontal", "sagittal", "transverse")
-
-
 @pytest.fixture(scope="module")
-def wbam_person_and_walker(data):
+def wbam_person_and_walker(qualisys_body):
     """Per-plane WBAM ranges (normalised by M·V·h_COM, Herr & Popovic 2008) of the subject of
     c3d.org's Qualisys sample, through the pipeline's IOR full-body model, one cycle a side
     (heel strike to heel strike), and of the walker at that subject's speed and cadence, scaled
     to the subject's mean COM height, over one stride; with the walker's H per segment group."""
-    import gaitlab
     from gaitlab.balance import angular_momentum
-    from gaitlab.dynamics import joint_loads
-    from gaitlab.events import gait_events
-    from gaitlab.forceplates import wrenches
-    from gaitlab.joints import joint_centres
-    from gaitlab.signal import filtered_markers
     from gaitlab.synth.walker import WalkerParams, generate_walk
-    from gaitlab.tracking import segment_poses
-    t = gaitlab.read_trial(data / "c3d" / "other" / "Qualisys.c3d")
-    fm = filtered_markers(t)
-    w = wrenches(t, fm)
-    g = gait_events(t, fm, w)
-    jl = joint_loads(t, fm, joint_centres(t, fm, segment_poses(t, fm)), w, g)
+    w, g, jl = qualisys_body
     am = angular_momentum(jl.states)
     person, cycle_s, speeds, com_z = [], [], [], []
     for side in ("left", "right"):
@@ -449,9 +443,7 @@ def test_walker_frontal_and_transverse_wbam_like_a_persons(wbam_person_and_walke
     separates a person's size from what the walker had before its trunk and head moved as that
     subject's did (frontal about 0.6 of the subject's, transverse 1.6–1.9 of it)."""
     r = wbam_person_and_walker
-    for k, plane in enumerate(_PLANES):
-        if plane == "sagittal":
-            continue
+    for k, plane in ((0, "frontal"), (2, "transverse")):
         ratio = r["walker"][k] / r["person"][:, k]
         print(plane, "walker / person", np.round(ratio, 2))
         assert ((ratio > 1 / 1.5) & (ratio < 1.5)).all(), (plane, ratio)
