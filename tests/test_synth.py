@@ -338,6 +338,12 @@ def _harmonics(phase: np.ndarray, y: np.ndarray, orders, trend: bool) -> dict:
 
 
 @pytest.fixture(scope="module")
+def schwartz_free(data) -> dict:
+    """The Schwartz et al. (2008) free-speed normative curves (``data/norms``), read once."""
+    return json.loads((data / "norms" / "Schwartz2008.json").read_text())["Schwartz2008"]["Free"]
+
+
+@pytest.fixture(scope="module")
 def qualisys_body(data):
     """c3d.org's Qualisys sample through the pipeline to its IOR full-body model: (wrenches,
     gait events, joint loads with the segment states), shared by the tests that compare the
@@ -357,7 +363,7 @@ def qualisys_body(data):
 
 
 @pytest.mark.shared_data
-def test_upper_body_is_the_measured_one(data, qualisys_body):
+def test_upper_body_is_the_measured_one(schwartz_free, qualisys_body):
     """The walker's pelvis, trunk and head (:data:`gaitlab.synth.walker.UPPER_BODY`) are the
     harmonic fits they say they are, re-derived here from the files: the pelvis from the mean
     of the Schwartz et al. (2008) free-speed bands (PiG obliquity as is, PiG rotation negated:
@@ -368,7 +374,7 @@ def test_upper_body_is_the_measured_one(data, qualisys_body):
     from gaitlab.synth.walker import UPPER_BODY
     orders = {"yaw": (1, 3), "roll": (1, 3), "pitch": (2, 4)}
     got = {}
-    pel = json.loads((data / "norms" / "Schwartz2008.json").read_text())["Schwartz2008"]["Free"]["PelvisAngles"]
+    pel = schwartz_free["PelvisAngles"]
     for comp, angle, sign in (("X", "pitch", 1.0), ("Y", "roll", 1.0), ("Z", "yaw", -1.0)):
         b = np.asarray(pel[comp], float)
         got[("pelvis", angle)] = _harmonics(b[:, 0] / 100, sign * (b[:, 1] + b[:, 2]) / 2, orders[angle], False)
@@ -490,7 +496,7 @@ def _truth_moment_cycles(z, meta, joint: str, side: str, percent: np.ndarray) ->
     "0.17–0.20 m ahead of the hip with no braking force (people's braking peaks, ~−0.2 BW, at "
     "10–15 %); a people-like COP progression brought the ankle band to 0.98 but the hip stayed "
     "at 0.35; the walker of branch proto/walker-people-swing reaches 0.35 / 0.78 / 0.82"))
-def test_walker_moments_look_like_walking(overground, data):
+def test_walker_moments_look_like_walking(overground, schwartz_free):
     """The walker's exact sagittal hip, knee and ankle moments, mean over its cycles per side,
     lie within the Schwartz et al. (2008) free-speed band (real, ``data/norms``) widened by
     0.2 N·m/kg at 80 % or more of the band's 51 points. The widening allows for what differs
@@ -501,7 +507,7 @@ def test_walker_moments_look_like_walking(overground, data):
     (seed 1) is at 0.24 (hip), 0.49 (knee) and 0.69–0.71 (ankle) (before its trunk and head
     moved as a person's, 0.24, 0.47 and 0.69; before its forefoot rolled off, 0.37, 0.69 and
     0.65)."""
-    norms = json.loads((data / "norms" / "Schwartz2008.json").read_text())["Schwartz2008"]["Free"]
+    norms = schwartz_free
     z, meta = _truth(overground, "walk01"), _meta(overground)
     inside = {}
     for joint, name in _PIG_MOMENT.items():
