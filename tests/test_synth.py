@@ -461,9 +461,9 @@ def test_walker_frontal_and_transverse_wbam_like_a_persons(wbam_person_and_walke
     "its two legs' momenta do not cancel as a person's do. 10 % of the cycle after its toe off "
     "the walker's swing leg carries 1.75× the subject's sagittal momentum (−0.126 against −0.072) "
     "and by 20 % it has lost two thirds of it (the subject's still −0.070): the walker's swing "
-    "foot accelerates forward at ~40 m/s² at toe off (people's at 14–17) and its forward speed "
-    "peaks at 30 % of the swing (people's at ~65 %); at that moment H is −0.083 (the subject's "
-    "−0.015)"))
+    "ankle accelerates forward at 40 m/s² at toe off (the subject's at 14–17; their MTP joints "
+    "alike, 37 and 34–35) and its forward speed peaks at 30 % of the swing (people's at ~65 %); "
+    "at that moment H is −0.083 (the subject's −0.015)"))
 def test_walker_sagittal_wbam_like_a_persons(wbam_person_and_walker):
     """As the test above, for the sagittal range."""
     r = wbam_person_and_walker
