@@ -290,7 +290,8 @@ def _sagittal_angles(z, side: str):
 
 @pytest.mark.xfail(strict=True, reason=(
     "the walker's swing is not yet like people's: the knee is ~20° at heel strike (people ~5°) "
-    "and the ankle reaches ~33° of dorsiflexion in late swing (people 0–5°). Stop 19 measured "
+    "and the ankle reaches ~20° of dorsiflexion in late swing (people 0–5°; 33° before the "
+    "late-swing pitch-down about the ankle, LATE_PITCH_DOWN). Stop 19 measured "
     "people's swing (c3d.org's Qualisys sample): their heel rises from ~0.4 of stance (the "
     "walker's at 0.65, so at the other heel strike its trailing leg, at its 14° knee target, sets "
     "the pelvis height and leaves the leading knee bent), their heel clears the floor by ~15 mm "

@@ -276,6 +276,13 @@ SWING_LEAD = 0.05
 LATE_LAG, LATE_PEAK = 0.06, 0.75
 #: how far (rad) the swing foot pitches up from its Hermite path early in swing (same profile)
 SWING_PITCH_UP = np.deg2rad(25.0)
+#: how far (rad) the swing foot pitches down about its ankle from its Hermite path late in
+#: swing, and where in the swing that peaks (profile u^m (1 − u)⁴, C3 at heel strike; the ankle's
+#: path is kept, the MTP joint and toes move). The pitch's septic runs from the toe-off state to
+#: the heel-strike state, rolling down at 430°/s; without it, it overshot to 36° toes up at 92 %
+#: of the cycle (a person's: 17–18°, c3d.org's Qualisys sample) and the ankle reached 30° of
+#: dorsiflexion in terminal swing; with it the foot is at 16° at 92 % and the ankle at 18°
+LATE_PITCH_DOWN, LATE_PITCH_PEAK = np.deg2rad(20.0), 0.8
 
 
 def _roll(x: J.Jet, rate: float) -> J.Jet:
@@ -421,6 +428,11 @@ def foot_path(t: J.Jet, p: WalkerParams, geo: Geometry, side: str, *, x0: float,
     e_sw = _hermite7(u, e0, e1, je0, je1, t_sw) + early * SWING_PITCH_UP
     R_sw = J.matmul(Rz, rot("y", -e_sw))
     A_sw = M_sw - J.matmul(R_sw, vec(np.broadcast_to(geo.mtp, n + (3,))))
+    # late in swing the foot pitches down about its ankle (the ankle's path is kept)
+    mp = 4.0 * LATE_PITCH_PEAK / (1.0 - LATE_PITCH_PEAK)
+    down = _power(u, mp) * om2 * om2 * (LATE_PITCH_DOWN / (LATE_PITCH_PEAK ** mp * (1.0 - LATE_PITCH_PEAK) ** 4))
+    R_sw = J.matmul(Rz, rot("y", -(e_sw - down)))
+    M_sw = A_sw + J.matmul(R_sw, vec(np.broadcast_to(geo.mtp, n + (3,))))
     mtp_sw = M_sw
     # toes: flat and at rest at toe off, in line with the foot at heel strike, never pointing down
     zero = J.const(np.zeros(n))
