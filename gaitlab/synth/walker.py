@@ -11,7 +11,8 @@ so velocities and accelerations are exact):
    toe markers: 1.1–1.8 m/s at foot off). In swing the MTP joint and the foot's
    elevation follow septic Hermite curves from the toe-off state to the next heel-strike state
    (value, velocity, acceleration, jerk), so the path is C3 through both events, with an
-   early-swing lift, lead and toe-up pitch and a late-swing lag (:data:`LATE_LAG`).
+   early-swing lift, lead and toe-up pitch, a late-swing lag (:data:`LATE_LAG`) and a
+   late-swing pitch-down about the ankle (:data:`LATE_PITCH_DOWN`).
 2. Pelvis. Prescribed orientation (tilt, obliquity, rotation: the Schwartz et al. 2008 mean
    curves, :data:`UPPER_BODY`; the stance side higher in loading response, the leading side
    forward at heel strike). Its
@@ -392,8 +393,9 @@ def foot_path(t: J.Jet, p: WalkerParams, geo: Geometry, side: str, *, x0: float,
     Hermite in time of the MTP joint's position and of the foot elevation from the toe-off
     state to the next heel-strike state (:func:`_stance_end`: value, velocity, acceleration,
     jerk), so the path is C3 through both events, plus the early-swing :data:`LIFT`,
-    :data:`SWING_LEAD` and :data:`SWING_PITCH_UP` and the late-swing :data:`LATE_LAG`; the toes
-    go from flat to in line with the foot, never pointing down.
+    :data:`SWING_LEAD` and :data:`SWING_PITCH_UP` and the late-swing :data:`LATE_LAG` and
+    :data:`LATE_PITCH_DOWN` (about the ankle, whose path it keeps); the toes go from flat to in
+    line with the foot, never pointing down.
     """
     T, ts = p.stride_time, p.stance_fraction * p.stride_time
     t_sw = T - ts
