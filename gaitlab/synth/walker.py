@@ -302,6 +302,14 @@ def _power(x: J.Jet, m: float) -> J.Jet:
     return J.Jet(xv ** m, f1 * x.d, f2 * x.d * x.d + f1 * x.dd)
 
 
+def _late_profile(u: J.Jet, peak: float) -> J.Jet:
+    """u^m (1 − u)⁴ scaled to 1 at its peak ``peak`` (m = 4·peak/(1 − peak)): a late-swing
+    bump with no jump up to the third derivative at either end (u ∈ [0, 1])."""
+    m = 4.0 * peak / (1.0 - peak)
+    om2 = (1.0 - u) * (1.0 - u)
+    return _power(u, m) * om2 * om2 * (1.0 / (peak ** m * (1.0 - peak) ** 4))
+
+
 def _septic_matrix() -> np.ndarray:
     """Coefficients c4…c7 of the septic with given value, slope, curvature and third
     derivative at 0 (c0…c3) and at 1: the inverse of the end conditions' 4 × 4 block."""
@@ -420,10 +428,7 @@ def foot_path(t: J.Jet, p: WalkerParams, geo: Geometry, side: str, *, x0: float,
     u2 = u * u
     early = u2 * u2 * _power(1.0 - u, m) * (1.0 / (LIFT_PEAK ** 4 * (1.0 - LIFT_PEAK) ** m))
     bump = early * LIFT
-    mm = 4.0 * LATE_PEAK / (1.0 - LATE_PEAK)          # u^mm (1 − u)⁴ peaks at LATE_PEAK
-    om = 1.0 - u
-    om2 = om * om
-    late = _power(u, mm) * om2 * om2 * (1.0 / (LATE_PEAK ** mm * (1.0 - LATE_PEAK) ** 4))
+    late = _late_profile(u, LATE_PEAK)
     lead = early * SWING_LEAD - late * LATE_LAG
     fwd = Rz.v[:, :, 0]                                  # the foot's forward direction
     M_sw = _hermite7(u, M0, M1, jM0, jM1, t_sw) + J.stack([lead * fwd[:, 0], lead * fwd[:, 1], bump], -1)
@@ -431,9 +436,7 @@ def foot_path(t: J.Jet, p: WalkerParams, geo: Geometry, side: str, *, x0: float,
     R_sw = J.matmul(Rz, rot("y", -e_sw))
     A_sw = M_sw - J.matmul(R_sw, vec(np.broadcast_to(geo.mtp, n + (3,))))
     # late in swing the foot pitches down about its ankle (the ankle's path is kept)
-    mp = 4.0 * LATE_PITCH_PEAK / (1.0 - LATE_PITCH_PEAK)
-    down = _power(u, mp) * om2 * om2 * (LATE_PITCH_DOWN / (LATE_PITCH_PEAK ** mp * (1.0 - LATE_PITCH_PEAK) ** 4))
-    R_sw = J.matmul(Rz, rot("y", -(e_sw - down)))
+    R_sw = J.matmul(Rz, rot("y", -(e_sw - _late_profile(u, LATE_PITCH_PEAK) * LATE_PITCH_DOWN)))
     M_sw = A_sw + J.matmul(R_sw, vec(np.broadcast_to(geo.mtp, n + (3,))))
     mtp_sw = M_sw
     # toes: flat and at rest at toe off, in line with the foot at heel strike, never pointing down
