@@ -271,7 +271,7 @@ def test_walker_looks_like_walking(overground):
             assert (o[f"thigh_{side}"][ss, 2] > o[f"thigh_{other}"][ss, 2]).mean() > 0.9
     bw = meta["subject"]["mass_kg"] * G
     peak = (z["foot_force_left"][:, 2].max()) / bw
-    assert 1.0 < peak < 1.45          # 1.27 BW at 1.20 m/s (people: 1.1-1.3)
+    assert 1.0 < peak < 1.45          # 1.32 BW in walk01 (people: 1.1-1.3)
 
 
 def _sagittal_angles(z, side: str):
@@ -289,11 +289,12 @@ def _sagittal_angles(z, side: str):
 
 
 @pytest.mark.xfail(strict=True, reason=(
-    "the walker's swing is not yet like people's: the knee is ~20° at heel strike (people ~5°) "
-    "and the ankle reaches ~20° of dorsiflexion in late swing (people 0–5°; 33° before the "
+    "the walker's swing is not yet like people's: the knee is ~17° at heel strike (people ~5°; "
+    "~20° before the earlier heel off and flatter landing of stop 24) "
+    "and the ankle reaches ~17° of dorsiflexion in late swing (people 0–5°; 33° before the "
     "late-swing pitch-down about the ankle, LATE_PITCH_DOWN). Stop 19 measured "
     "people's swing (c3d.org's Qualisys sample): their heel rises from ~0.4 of stance (the "
-    "walker's at 0.65, so at the other heel strike its trailing leg, at its 14° knee target, sets "
+    "walker's at 0.63, so at the other heel strike its trailing leg, at its 14° knee target, sets "
     "the pelvis height and leaves the leading knee bent), their heel clears the floor by ~15 mm "
     "in terminal swing and lands moving (the walker's, C3 rest to rest, skims at ≤ 0.5 mm for the "
     "last 6 % of the cycle), and their ankle's forward speed peaks late, at 65 % of swing (the "
@@ -505,9 +506,9 @@ def test_walker_moments_look_like_walking(overground, schwartz_free):
     style; the 80 % lets a few points of the band's steepest stretches go, where a couple of
     percent of timing moves a curve out. A real walker passes: gait-pig's Plug-in Gait moments
     (gait-raw's subject, 1–2 cycles a side) are inside at 0.82–1.00 of the points. The walker
-    (seed 1) is at 0.24 (hip), 0.49 (knee) and 0.69–0.71 (ankle) (before its trunk and head
-    moved as a person's, 0.24, 0.47 and 0.69; before its forefoot rolled off, 0.37, 0.69 and
-    0.65)."""
+    (seed 1) is at 0.25 (hip), 0.51 (knee) and 0.69–0.71 (ankle) (0.22–0.24, 0.49–0.51 and
+    0.69–0.71 before stop 24's earlier heel off; before its trunk and head moved as a person's,
+    0.24, 0.47 and 0.69; before its forefoot rolled off, 0.37, 0.69 and 0.65)."""
     norms = schwartz_free
     z, meta = _truth(overground, "walk01"), _meta(overground)
     inside = {}

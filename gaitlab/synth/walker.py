@@ -241,10 +241,20 @@ class FootPath:
     offs: np.ndarray         # toe-off times
 
 
-#: foot elevation (rad, toes up positive) at heel strike and at toe off
-E_HS, E_TO = np.deg2rad(20.0), np.deg2rad(-55.0)
-#: stance phases of foot flat and heel off
-S_FF, S_HO = 0.15, 0.65
+#: foot elevation (rad, toes up positive) at heel strike and at toe off. At heel strike 19°
+#: (was 20°; c3d.org's Qualisys subject lands at 26–31° above its foot's mid-stance pitch, so
+#: this is a compromise of the walker's, not a person's figure): the ankle lands 1.4 mm further
+#: forward (0.4 mm lower), and with the pelvis height held by the trailing leg, a leading leg
+#: that long is near full extension, where each millimetre straightens the knee by about a
+#: degree: at 1.25 m/s the knee at heel strike goes from 18.2 to 17.3° and the late-swing
+#: ankle, whose foot also pitches up less, from 17.6 to 15.3°
+E_HS, E_TO = np.deg2rad(19.0), np.deg2rad(-55.0)
+#: stance phases of foot flat and heel off. Heel off at 0.63 (was 0.65; people's heel starts to
+#: rise at ~0.4–0.6 of stance, the Qualisys subject's is up 13–22 mm at 0.6): the trailing heel
+#: is higher when the other foot strikes, so that leg caps the pelvis less and the leading knee
+#: lands straighter (16.2° at 1.25 m/s, was 18.2; with the 19° above and the 6° stance floor
+#: 15.5°, and the late-swing ankle 14.6°)
+S_FF, S_HO = 0.15, 0.63
 #: how fast the foot starts rolling down about the heel at heel strike (slope of the elevation
 #: against the phase of the rocker, in units of the rocker's whole angle; 0: from rest; < 3)
 HEEL_ROLL_RATE = 2.0
@@ -869,8 +879,13 @@ PELVIS_Z_SMOOTHING = 1e-5
 #: solve iterations on which the pelvis height is refitted, and how far each refit moves it
 #: towards the fit (the horizontal path follows between refits)
 REFITS, RELAX = (2, 3, 4, 5, 6), 0.7
-#: least knee flexion (deg) a leg in stance is given: the pelvis is lowered where it would be straighter
-KNEE_FLOOR_DEG = 4.0
+#: least knee flexion (deg) a leg in stance is given: the pelvis is lowered where it would be
+#: straighter. At 4° the trailing leg came to 4.2° just after its heel rose (0.74 of stance):
+#: its hip–ankle distance 0.5 mm short of full reach, where IK is near-singular, so the knee
+#: stopped and turned at 14 500 °/s² (a person's knee ~5 000 at heel strike), the largest
+#: high-frequency source of the body's angular momentum; at 6° it turns at 9 100 °/s² (7 900
+#: with the earlier heel off of :data:`S_HO`)
+KNEE_FLOOR_DEG = 6.0
 #: the same for a leg in swing: a leg driven by its ankle's path near full extension turns its
 #: knee ever faster (IK is singular there), so swing stops short of it
 SWING_KNEE_FLOOR_DEG = 8.0
