@@ -491,7 +491,7 @@ def _truth_moment_cycles(z, meta, joint: str, side: str, percent: np.ndarray) ->
 
 @pytest.mark.xfail(strict=True, reason=(
     "the walker's joint moments are not yet like people's: the hip moment swings three times a "
-    "stride between +1.2…+1.6 N·m/kg (at 7, 40 and 78 % of the cycle) and −1.3…−1.4 (at 29, 57 "
+    "stride between +1.2…+1.6 N·m/kg (at 7, 40 and 78 % of the cycle) and −1.2…−1.4 (at 29, 57 "
     "and 90 %), swing included (people: an extensor 0.5–1.0 in loading response, a flexor ~−0.8 "
     "at 50 %, near 0 in swing), and the ankle moment "
     "reaches 2.5 (people 1.0–1.5). Stop 19: at 8–12 % of the cycle the leading foot's COP is "
