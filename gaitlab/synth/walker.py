@@ -293,6 +293,7 @@ SWING_PITCH_UP = np.deg2rad(25.0)
 #: the heel-strike state, rolling down at 430°/s; without it, it overshot to 36° toes up at 92 %
 #: of the cycle (a person's: 17–18°, c3d.org's Qualisys sample) and the ankle reached 30° of
 #: dorsiflexion in terminal swing; with it the foot is at 16° at 92 % and the ankle at 18°
+#: (14.6° with the heel off and heel-strike pitch of :data:`S_HO` and :data:`E_HS`)
 LATE_PITCH_DOWN, LATE_PITCH_PEAK = np.deg2rad(20.0), 0.8
 
 
@@ -312,9 +313,10 @@ def _power(x: J.Jet, m: float) -> J.Jet:
     return J.Jet(xv ** m, f1 * x.d, f2 * x.d * x.d + f1 * x.dd)
 
 
-def _late_profile(u: J.Jet, peak: float) -> J.Jet:
-    """u^m (1 − u)⁴ scaled to 1 at its peak ``peak`` (m = 4·peak/(1 − peak)): a late-swing
-    bump with no jump up to the third derivative at either end (u ∈ [0, 1])."""
+def _bump(u: J.Jet, peak: float) -> J.Jet:
+    """u^m (1 − u)⁴ scaled to 1 at its peak ``peak`` ≥ 0.5 (m = 4·peak/(1 − peak) ≥ 4): a
+    late-swing bump with no jump up to the third derivative at either end (u ∈ [0, 1]);
+    ``_bump(1 − u, 1 − peak)`` is the early-swing one, u⁴ (1 − u)^m peaking at ``peak``."""
     m = 4.0 * peak / (1.0 - peak)
     om2 = (1.0 - u) * (1.0 - u)
     return _power(u, m) * om2 * om2 * (1.0 / (peak ** m * (1.0 - peak) ** 4))
@@ -434,20 +436,17 @@ def foot_path(t: J.Jet, p: WalkerParams, geo: Geometry, side: str, *, x0: float,
     u = clip01((t - (t_hs + ts)) * (1.0 / t_sw))
     # the MTP joint (the foot's lowest point after toe off) by Hermite, lifted early in swing
     # (u⁴(1 − u)^m: no third-derivative jump at toe off either)
-    m = 4.0 * (1.0 - LIFT_PEAK) / LIFT_PEAK          # u⁴(1 − u)^m peaks at LIFT_PEAK
-    u2 = u * u
-    early = u2 * u2 * _power(1.0 - u, m) * (1.0 / (LIFT_PEAK ** 4 * (1.0 - LIFT_PEAK) ** m))
+    early = _bump(1.0 - u, 1.0 - LIFT_PEAK)
     bump = early * LIFT
-    late = _late_profile(u, LATE_PEAK)
-    lead = early * SWING_LEAD - late * LATE_LAG
+    lead = early * SWING_LEAD - _bump(u, LATE_PEAK) * LATE_LAG
     fwd = Rz.v[:, :, 0]                                  # the foot's forward direction
     M_sw = _hermite7(u, M0, M1, jM0, jM1, t_sw) + J.stack([lead * fwd[:, 0], lead * fwd[:, 1], bump], -1)
     e_sw = _hermite7(u, e0, e1, je0, je1, t_sw) + early * SWING_PITCH_UP
-    R_sw = J.matmul(Rz, rot("y", -e_sw))
-    A_sw = M_sw - J.matmul(R_sw, vec(np.broadcast_to(geo.mtp, n + (3,))))
+    mtp_local = vec(np.broadcast_to(geo.mtp, n + (3,)))
+    A_sw = M_sw - J.matmul(J.matmul(Rz, rot("y", -e_sw)), mtp_local)
     # late in swing the foot pitches down about its ankle (the ankle's path is kept)
-    R_sw = J.matmul(Rz, rot("y", -(e_sw - _late_profile(u, LATE_PITCH_PEAK) * LATE_PITCH_DOWN)))
-    M_sw = A_sw + J.matmul(R_sw, vec(np.broadcast_to(geo.mtp, n + (3,))))
+    R_sw = J.matmul(Rz, rot("y", -(e_sw - _bump(u, LATE_PITCH_PEAK) * LATE_PITCH_DOWN)))
+    M_sw = A_sw + J.matmul(R_sw, mtp_local)
     mtp_sw = M_sw
     # toes: flat and at rest at toe off, in line with the foot at heel strike, never pointing down
     zero = J.const(np.zeros(n))
