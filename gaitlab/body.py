@@ -412,16 +412,60 @@ def cluster_lower_body(markers, poses=None, calibration: "SessionCalibration | N
     return ModelPoses(rot, org, jc, methods), residual
 
 
+def cluster_carried(poses, segment: str, rotation: np.ndarray, origin: np.ndarray, *,
+                    landmarks) -> tuple[np.ndarray, np.ndarray]:
+    """An anatomical frame carried by its segment's tracked cluster (the calibrated anatomical
+    system of Cappozzo et al. 1995, Clin Biomech 10:171), where every landmark that builds the
+    frame belongs to that cluster.
+
+    The frame's pose in the cluster's frame is averaged over the frames where both are seen
+    (the mean rotation projected back onto SO(3); the mean origin), and then composed with the
+    cluster's pose in every frame. For a rigid cluster this is the frame the landmarks give, with
+    the noise of a least-squares fit to all the cluster's markers instead of that of the few
+    landmarks that span each axis. A frame built from markers outside the cluster (the IOR
+    trunk's acromions, which move with the shoulder girdle) is another definition, not a less
+    noisy one: it is returned as given.
+
+    Parameters
+    ----------
+    poses : SegmentPoses (:func:`gaitlab.tracking.track`)
+    segment : str
+    rotation : ndarray (n, 3, 3), lab_from_anatomical, from the landmarks in each frame
+    origin : ndarray (n, 3), m, lab frame
+    landmarks : the labels of the markers that build ``rotation`` and ``origin``
+
+    Returns
+    -------
+    rotation (n, 3, 3), origin (n, 3): new arrays (NaN where the cluster is not tracked), or the
+    inputs where the frame is not carried.
+    """
+    refs = getattr(poses, "references", {}).get(segment, {})
+    if segment not in getattr(poses, "segments", ()) or not set(landmarks) <= set(refs):
+        return rotation, origin
+    i = poses.segments.index(segment)
+    Rc, Oc = poses.rotation[:, i], poses.origin[:, i]
+    ok = (np.isfinite(Rc).all(axis=(1, 2)) & np.isfinite(rotation).all(axis=(1, 2))
+          & np.isfinite(Oc).all(axis=1) & np.isfinite(origin).all(axis=1))
+    if not ok.any():
+        return rotation, origin
+    U, _, Vt = np.linalg.svd(np.einsum("nji,njk->ik", Rc[ok], rotation[ok]))
+    C = U @ np.diag([1.0, 1.0, np.sign(np.linalg.det(U @ Vt))]) @ Vt   # cluster_from_anatomical
+    d = np.einsum("nji,nj->i", Rc[ok], origin[ok] - Oc[ok]) / ok.sum()   # origin, cluster frame
+    return Rc @ C, Oc + Rc @ d
+
+
 def _cluster_upper_body(mk, poses, rot, org, jc, methods, residual, calibration=None) -> None:
-    """Trunk (z from mid(T10, STRN) to mid(C7, CLAV), y along RSHO→LSHO), shoulders by SCoRE
-    (or below the acromion marker), elbows and wrists at the epicondyle and styloid midpoints."""
+    """Trunk (z from mid(T10, STRN) to mid(C7, CLAV), y along RSHO→LSHO; carried by the trunk
+    cluster where those markers are all in it, :func:`cluster_carried`), shoulders by SCoRE (or below the acromion marker), elbows
+    and wrists at the epicondyle and styloid midpoints."""
     from .joints import _unit
     top, bottom = 0.5 * (mk["C7"] + mk["CLAV"]), 0.5 * (mk["T10"] + mk["STRN"])
     z = _unit(top - bottom)
     y = mk["LSHO"] - mk["RSHO"]
     y = _unit(y - np.einsum("ni,ni->n", y, z)[:, None] * z)
-    R_t = np.stack([np.cross(y, z), y, z], axis=2)
-    rot["trunk"], org["trunk"] = R_t, bottom
+    R_t, O_t = cluster_carried(poses, "trunk", np.stack([np.cross(y, z), y, z], axis=2), bottom,
+                               landmarks=("C7", "CLAV", "T10", "STRN", "LSHO", "RSHO"))
+    rot["trunk"], org["trunk"] = R_t, O_t
     if "head" in poses.segments:       # x from the back to the front head markers, y to the left
         x = 0.5 * (mk["LFHD"] + mk["RFHD"] - mk["LBHD"] - mk["RBHD"])
         yh = 0.5 * (mk["LFHD"] + mk["LBHD"] - mk["RFHD"] - mk["RBHD"])

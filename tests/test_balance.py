@@ -24,8 +24,8 @@ from gaitlab.tracking import segment_poses
 
 #: markers and plates low-passed at this cut-off for the body's dynamics in the default-noise
 #: tests (``[joint_loads] cutoff_hz``): over seeds 3–8 (36 cycles per plane) the WBAM ranges
-#: come out sagittal −1.1…+0.5 % and transverse −3.1…+3.3 % of the truth's, frontal
-#: −3.8…+9.0 % (see :func:`test_frontal_wbam_range_at_default_noise`); at 6 Hz the filter cuts
+#: come out sagittal −1.1…+0.9 %, transverse −3.8…+3.4 % and frontal −3.0…+5.8 % of the
+#: truth's (see :func:`test_walk_against_truth_with_default_noise`); at 6 Hz the filter cuts
 #: the sagittal ones by 3–4 %
 BODY_CUTOFF_HZ = 10.0
 
@@ -176,10 +176,12 @@ def test_limits_and_margins_noise_free_equal_truth_metrics(quiet):
 def test_walk_against_truth_with_default_noise(session, noisy_walk):
     """Default noise, markers and plates low-passed at :data:`BODY_CUTOFF_HZ` for the body's
     dynamics: per-cycle sagittal and transverse WBAM ranges within 5 % of the truth's (issue;
-    measured on this seed −0.3…+0.3 % and −4.0…−1.6 %; over seeds 3–8, 36 cycles, −1.3…+0.7 %
-    and −5.6…+5.1 %: three transverse ranges, on seeds 5 and 6, are 5.1–5.6 % off, since the
-    walker's transverse range, now a person's size (0.0037 of M·h·√(g·h)), is 0.6 of what it was;
-    noise-free the filter takes 0.7–0.9 % and 0.7–1.2 %; the frontal ones in the test below);
+    measured on this seed −0.5…+0.1 % and −3.6…−0.2 %; over seeds 3–8, 36 cycles, −1.1…+0.9 %
+    and −3.8…+3.4 %; with the trunk frame built from its landmarks in each frame instead of
+    carried by its cluster (:func:`gaitlab.body.cluster_carried`) −1.2…+0.9 % and −3.7…+4.1 %,
+    the transverse H's noise 0.030 kg·m²/s RMS instead of 0.024 and 0.18 at worst instead of
+    0.12 (seed 3); noise-free the filter takes 0.6–0.7 % and 0.8–1.3 %; the frontal ones in the
+    test below);
     loading and push-off RCOF peaks within 0.01 (issue) of the same definition applied to the
     exact foot loads; the sagittal placement limit within 1 % of stride (issue) and the frontal
     one within 5 % of step width of the limits computed from the exact H, COM and COPs; the MoS
@@ -228,8 +230,9 @@ def test_walk_against_truth_with_default_noise(session, noisy_walk):
 
 def test_frontal_wbam_range_at_default_noise(session, noisy_walk):
     """The issue's 5 % for the per-cycle frontal WBAM ranges at default noise (the sagittal and
-    transverse ones in the test above); measured on this seed −1.2…+2.1 %, over seeds 3–8
-    (36 cycles) −3.3…+4.2 %, noise-free −0.4…−0.8 %. Until the walker's trunk and head moved as
+    transverse ones in the test above); measured on this seed −0.8…+2.3 %, over seeds 3–8
+    (36 cycles) −3.0…+5.8 % (one cycle over 5 %, on seed 4; +5.3 % with the trunk frame built
+    from its landmarks in each frame), noise-free −0.6…−1.0 %. Until the walker's trunk and head moved as
     a person's (:data:`gaitlab.synth.walker.UPPER_BODY`) its frontal range was 0.0057 of
     M·h·√(g·h), about 0.6 of a person's, and 0.5 mm of marker noise moved it by up to 9 % (seeds 3–8:
     −3.8…+9.0 %; no cut-off from 6 to 10 Hz kept every cycle within 5 %); it is now 0.011."""
@@ -389,9 +392,10 @@ def test_ior_marker_set_on_the_synthetic_walk(session):
     toe or hand-end marker, which the model builds as midpoints) is tracked by the ``ior``
     model without a session calibration; its whole-body H gives per-cycle sagittal and
     transverse WBAM ranges within 5 % of the truth's (the issue's figure for default noise;
-    measured within 0.6 % and 2.3 %) and frontal ones within 2 % of those from the lab's own
-    marker set (which miss the issue's 5 %, see :func:`test_frontal_wbam_range_at_default_noise`;
-    measured within 0.6 %), kinetics at :data:`BODY_CUTOFF_HZ` as in the test above, and the
+    measured within 0.4 % and 3.5 %) and frontal ones within 2 % of those from the lab's own
+    marker set (which miss the issue's 5 % on some seeds, see
+    :func:`test_frontal_wbam_range_at_default_noise`; measured within 0.8 %: the IOR trunk's
+    acromions are not in its cluster, so its frame is not carried by it), kinetics at :data:`BODY_CUTOFF_HZ` as in the test above, and the
     momentum balance holds as well as with the lab's own marker set (within 0.1 N·m/kg RMS of
     it)."""
     from gaitlab.trial import Markers

@@ -198,3 +198,58 @@ def test_sara_knee_axes_and_scaled_inertia(lab, tmp_path):
     assert np.isclose(sp["thigh_l"].mass, ref.mass)
     assert np.allclose(sp["thigh_l"].inertia, ref.inertia * L ** 2)
     assert np.allclose(sp["thigh_l"].com, ref.com * L)
+
+
+def _angle_errors(R, R_true):
+    """RMS over frames of the small rotation R_trueᵀ R about each of its own axes (rad, (3,))."""
+    D = np.swapaxes(R_true, 1, 2) @ R
+    v = 0.5 * np.stack([D[:, 2, 1] - D[:, 1, 2], D[:, 0, 2] - D[:, 2, 0], D[:, 1, 0] - D[:, 0, 1]], axis=1)
+    return np.sqrt(np.nanmean(v ** 2, axis=0))
+
+
+def test_trunk_frame_carried_by_its_cluster(lab):
+    """The trunk frame (z from mid(T10, STRN) to mid(C7, CLAV), y along RSHO→LSHO) is carried
+    by the seven-marker trunk cluster (:func:`gaitlab.body.cluster_carried`): noise-free it is
+    the landmarks' frame, i.e. the walker's own (1e-9 rad: the average of identical poses); with
+    0.5 mm white marker noise its orientation error is below 0.8 of that of the frame built from
+    the landmarks in each frame, about every axis. Expected about the vertical: the cluster's
+    least-squares yaw error σ/√Σr⊥² (Σr⊥² over the seven markers 0.13 m²) against the shoulder
+    line's √2·σ/d (d = 0.37 m), a ratio of 0.72; measured 1.30/1.48/1.42 mrad about x/y/z
+    against 2.37/2.39/2.00 (ratios 0.55/0.62/0.71), and alike for the angular velocities
+    through the pipeline at 10 Hz (ω noise 0.026/0.032/0.026 rad/s against 0.049/0.047/0.038)."""
+    from gaitlab.joints import _unit
+    z = _truth(lab, "walk01")
+    labels = tuple(z["marker_labels"])
+    R_true = z["R"][:, SEGMENTS.index("trunk")]
+    clean = z["markers_clean"]
+    _, jc = _angles_from_markers(Markers(labels, clean, 100.0))
+    assert _angle_errors(jc.poses.rotation["trunk"], R_true).max() < 1e-9
+    rng = np.random.default_rng(11)
+    noisy = clean + rng.normal(0.0, 0.0005, clean.shape)
+    mk = Markers(labels, noisy, 100.0)
+    _, jc = _angles_from_markers(mk)
+    top, bottom = 0.5 * (mk["C7"] + mk["CLAV"]), 0.5 * (mk["T10"] + mk["STRN"])
+    ez = _unit(top - bottom)
+    y = mk["LSHO"] - mk["RSHO"]
+    ey = _unit(y - np.einsum("ni,ni->n", y, ez)[:, None] * ez)
+    landmark = np.stack([np.cross(ey, ez), ey, ez], axis=2)
+    e_carried, e_landmark = _angle_errors(jc.poses.rotation["trunk"], R_true), _angle_errors(landmark, R_true)
+    print("trunk orientation error (mrad) carried", np.round(1e3 * e_carried, 2), "landmarks", np.round(1e3 * e_landmark, 2))
+    assert (e_carried < 0.8 * e_landmark).all()
+
+
+def test_a_frame_from_markers_outside_the_cluster_is_not_carried():
+    """Where a frame's landmarks are not all in its cluster (the IOR trunk: acromions outside
+    the C7/T10/CLAV/STRN/R_SCAP cluster) the frame is another definition, and is left as built."""
+    from gaitlab.body import cluster_carried
+    from gaitlab.tracking import SegmentPoses
+    n = 5
+    R = np.tile(np.eye(3), (n, 1, 1))
+    poses = SegmentPoses(("trunk",), R[:, None].copy(), np.zeros((n, 1, 3)), np.zeros((n, 1)),
+                         references={"trunk": {m: np.zeros(3) for m in ("C7", "T10", "CLAV", "STRN", "R_SCAP")}})
+    rot = np.tile(np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]]), (n, 1, 1))
+    org = np.ones((n, 3))
+    out = cluster_carried(poses, "trunk", rot, org, landmarks=("C7", "T10", "LSHO", "RSHO"))
+    assert out[0] is rot and out[1] is org
+    R2, O2 = cluster_carried(poses, "trunk", rot, org, landmarks=("C7", "T10", "CLAV", "STRN"))
+    assert np.allclose(R2, rot) and np.allclose(O2, org)     # a still cluster carries it as it is
