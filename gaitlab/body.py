@@ -450,13 +450,25 @@ def cluster_carried(poses, segment: str, rotation: np.ndarray, origin: np.ndarra
         return rotation, origin
     U, _, Vt = np.linalg.svd(np.einsum("nji,njk->ik", Rc[ok], rotation[ok]))
     C = U @ np.diag([1.0, 1.0, np.sign(np.linalg.det(U @ Vt))]) @ Vt   # cluster_from_anatomical
-    d = np.einsum("nji,nj->i", Rc[ok], origin[ok] - Oc[ok]) / ok.sum()   # origin, cluster frame
-    return Rc @ C, Oc + Rc @ d
+    return Rc @ C, carried_point(Rc, Oc, origin, frames=ok)
+
+
+def carried_point(rotation: np.ndarray, base: np.ndarray, point: np.ndarray, *, frames=None) -> np.ndarray:
+    """A point (n, 3) fixed in a frame: the mean over ``frames`` (default: all where both are
+    finite) of ``point``'s place in the frame (``rotation`` (n, 3, 3) lab_from_frame, ``base``
+    (n, 3) its origin), carried back to the lab in every frame. m, lab frame; a new array."""
+    local = np.einsum("nji,nj->ni", rotation, point - base)
+    ok = np.isfinite(local).all(axis=1) if frames is None else frames
+    if not ok.any():
+        return np.full_like(base, np.nan)
+    return base + rotation @ local[ok].mean(axis=0)
 
 
 def _cluster_upper_body(mk, poses, rot, org, jc, methods, residual, calibration=None) -> None:
     """Trunk (z from mid(T10, STRN) to mid(C7, CLAV), y along RSHO→LSHO; carried by the trunk
-    cluster where those markers are all in it, :func:`cluster_carried`), shoulders by SCoRE (or below the acromion marker), elbows
+    cluster where those markers are all in it, :func:`cluster_carried`), head (x from the back
+    to the front head markers, y to the left; origin the neck point mid(C7, CLAV) as the head
+    carries it, :func:`carried_point`), shoulders by SCoRE (or below the acromion marker), elbows
     and wrists at the epicondyle and styloid midpoints."""
     from .joints import _unit
     top, bottom = 0.5 * (mk["C7"] + mk["CLAV"]), 0.5 * (mk["T10"] + mk["STRN"])
@@ -471,7 +483,12 @@ def _cluster_upper_body(mk, poses, rot, org, jc, methods, residual, calibration=
         yh = 0.5 * (mk["LFHD"] + mk["LBHD"] - mk["RFHD"] - mk["RBHD"])
         x = _unit(x)
         yh = _unit(yh - np.einsum("ni,ni->n", yh, x)[:, None] * x)
-        rot["head"], org["head"] = np.stack([x, yh, np.cross(x, yh)], axis=2), top
+        R_h = np.stack([x, yh, np.cross(x, yh)], axis=2)
+        # origin: the neck point mid(C7, CLAV) as the head carries it (its mean place in the head
+        # frame about the head markers' centroid), so that the head's COM, that centroid, has the
+        # centroid's noise and not the neck point's plus the frame's times their 0.1–0.2 m
+        centroid = 0.25 * (mk["LFHD"] + mk["RFHD"] + mk["LBHD"] + mk["RBHD"])
+        rot["head"], org["head"] = R_h, carried_point(R_h, centroid, top)
     for side, S, sg in (("left", "L", "_l"), ("right", "R", "_r")):
         if "upper_arm" + sg not in poses.segments or "forearm" + sg not in poses.segments:
             continue

@@ -24,7 +24,7 @@ from gaitlab.tracking import segment_poses
 
 #: markers and plates low-passed at this cut-off for the body's dynamics in the default-noise
 #: tests (``[joint_loads] cutoff_hz``): over seeds 3–8 (36 cycles per plane) the WBAM ranges
-#: come out sagittal −1.1…+0.9 %, transverse −3.8…+3.4 % and frontal −3.0…+5.8 % of the
+#: come out sagittal −1.0…+0.4 %, transverse −4.1…+3.1 % and frontal −3.0…+2.9 % of the
 #: truth's (see :func:`test_walk_against_truth_with_default_noise`); at 6 Hz the filter cuts
 #: the sagittal ones by 3–4 %
 BODY_CUTOFF_HZ = 10.0
@@ -176,12 +176,13 @@ def test_limits_and_margins_noise_free_equal_truth_metrics(quiet):
 def test_walk_against_truth_with_default_noise(session, noisy_walk):
     """Default noise, markers and plates low-passed at :data:`BODY_CUTOFF_HZ` for the body's
     dynamics: per-cycle sagittal and transverse WBAM ranges within 5 % of the truth's (issue;
-    measured on this seed −0.5…+0.1 % and −3.6…−0.2 %; over seeds 3–8, 36 cycles, −1.1…+0.9 %
-    and −3.8…+3.4 %; with the trunk frame built from its landmarks in each frame instead of
-    carried by its cluster (:func:`gaitlab.body.cluster_carried`) −1.2…+0.9 % and −3.7…+4.1 %,
-    the transverse H's noise 0.030 kg·m²/s RMS instead of 0.024 and 0.18 at worst instead of
-    0.12 (seed 3); noise-free the filter takes 0.6–0.7 % and 0.8–1.3 %; the frontal ones in the
-    test below);
+    measured on this seed −0.4…+0.2 % and −4.0…−0.4 %; over seeds 3–8, 36 cycles, −1.0…+0.4 %
+    and −4.1…+3.1 %; noise-free −0.6…−0.5 % and −1.6…−1.1 % (the filter and the de Leva
+    model). Before the trunk frame was carried by its cluster (:func:`gaitlab.body.cluster_carried`)
+    and the head's origin by the head (:func:`gaitlab.body.carried_point`) they were −1.2…+0.9 %
+    and −3.7…+4.1 % over seeds 3–8, and the noise of the whole-body H (seed 3, against the same
+    walk noise-free) 0.072/0.067/0.030 kg·m²/s RMS frontal/sagittal/transverse, now
+    0.049/0.046/0.025; the frontal ranges in the test below);
     loading and push-off RCOF peaks within 0.01 (issue) of the same definition applied to the
     exact foot loads; the sagittal placement limit within 1 % of stride (issue) and the frontal
     one within 5 % of step width of the limits computed from the exact H, COM and COPs; the MoS
@@ -230,9 +231,11 @@ def test_walk_against_truth_with_default_noise(session, noisy_walk):
 
 def test_frontal_wbam_range_at_default_noise(session, noisy_walk):
     """The issue's 5 % for the per-cycle frontal WBAM ranges at default noise (the sagittal and
-    transverse ones in the test above); measured on this seed −0.8…+2.3 %, over seeds 3–8
-    (36 cycles) −3.0…+5.8 % (one cycle over 5 %, on seed 4; +5.3 % with the trunk frame built
-    from its landmarks in each frame), noise-free −0.6…−1.0 %. Until the walker's trunk and head moved as
+    transverse ones in the test above); measured on this seed −0.3…+0.7 %, over seeds 3–8
+    (36 cycles) −3.0…+2.9 %, noise-free −1.2…−0.8 %. Before the head's origin was carried by
+    the head (:func:`gaitlab.body.carried_point`; the head, 0.7 m above the body's COM, then
+    carried 0.051 of the frontal H's 0.069 kg·m²/s RMS of noise) they were −2.9…+5.3 % over
+    seeds 3–8, one cycle over 5 %. Until the walker's trunk and head moved as
     a person's (:data:`gaitlab.synth.walker.UPPER_BODY`) its frontal range was 0.0057 of
     M·h·√(g·h), about 0.6 of a person's, and 0.5 mm of marker noise moved it by up to 9 % (seeds 3–8:
     −3.8…+9.0 %; no cut-off from 6 to 10 Hz kept every cycle within 5 %); it is now 0.011."""
@@ -392,10 +395,9 @@ def test_ior_marker_set_on_the_synthetic_walk(session):
     toe or hand-end marker, which the model builds as midpoints) is tracked by the ``ior``
     model without a session calibration; its whole-body H gives per-cycle sagittal and
     transverse WBAM ranges within 5 % of the truth's (the issue's figure for default noise;
-    measured within 0.4 % and 3.5 %) and frontal ones within 2 % of those from the lab's own
-    marker set (which miss the issue's 5 % on some seeds, see
-    :func:`test_frontal_wbam_range_at_default_noise`; measured within 0.8 %: the IOR trunk's
-    acromions are not in its cluster, so its frame is not carried by it), kinetics at :data:`BODY_CUTOFF_HZ` as in the test above, and the
+    measured within 0.4 % and 3.9 %) and frontal ones within 2 % of those from the lab's own
+    marker set (measured within 0.8 %: the IOR trunk's acromions are not in its cluster, so
+    its frame is not carried by it), kinetics at :data:`BODY_CUTOFF_HZ` as in the test above, and the
     momentum balance holds as well as with the lab's own marker set (within 0.1 N·m/kg RMS of
     it)."""
     from gaitlab.trial import Markers

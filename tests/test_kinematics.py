@@ -253,3 +253,33 @@ def test_a_frame_from_markers_outside_the_cluster_is_not_carried():
     assert out[0] is rot and out[1] is org
     R2, O2 = cluster_carried(poses, "trunk", rot, org, landmarks=("C7", "T10", "CLAV", "STRN"))
     assert np.allclose(R2, rot) and np.allclose(O2, org)     # a still cluster carries it as it is
+
+
+def test_head_com_is_its_markers_centroid(lab):
+    """The head's COM is its four markers' centroid (:func:`gaitlab.body.inertial_model`), and
+    the head's origin, the neck point mid(C7, CLAV), is carried by the head's own frame about
+    that centroid, so the COM the dynamics rebuild from the pose (origin + R·c) is the centroid
+    itself: noise-free to 1e-9 m, and with 0.5 mm white marker noise its error is the
+    centroid's, σ/√4 = 0.25 mm per coordinate RMS (within 10 %: ~400 frames of a χ² estimate,
+    whose relative spread is ~4 % a coordinate). With the neck point taken as measured in each
+    frame, as before, the COM was off by 0.21/1.72/0.56 mm RMS (x/y/z, 2.3 mm at worst)
+    noise-free, since that point is fixed in the trunk and the head turns on it, and by
+    0.66/1.83/0.60 mm with noise. The head's rotation is unchanged (the angles test above)."""
+    from gaitlab.body import inertial_model
+    z = _truth(lab, "walk01")
+    labels = tuple(z["marker_labels"])
+    clean = z["markers_clean"]
+    head = [labels.index(m) for m in ("LFHD", "RFHD", "LBHD", "RBHD")]
+    true_centroid = clean[:, head].mean(axis=1)
+    rng = np.random.default_rng(12)
+    rms = {}
+    for noise in (0.0, 0.0005):
+        mk = Markers(labels, clean + rng.normal(0.0, noise, clean.shape), 100.0)
+        _, jc = _angles_from_markers(mk)
+        params, _ = inertial_model(jc.poses, mk, body_mass=70.0, sex="female")
+        P = jc.poses
+        com = P.origin["head"] + np.einsum("nij,j->ni", P.rotation["head"], params["head"].com)
+        rms[noise] = np.sqrt(np.mean((com - true_centroid) ** 2, axis=0))
+    print("head COM error RMS (mm)", {k: np.round(1e3 * v, 3) for k, v in rms.items()})
+    assert rms[0.0].max() < 1e-9
+    assert np.all(np.abs(rms[0.0005] / 0.00025 - 1) < 0.10)
