@@ -106,6 +106,31 @@ def bench_tracking(tmp: Path) -> dict:
             "track_s": round(secs, 3)}
 
 
+def bench_body_model(tmp: Path) -> dict:
+    """The joint_centres stage (the cluster model: SCoRE hips and shoulders, landmark frames,
+    the trunk carried by its cluster) on a 60 s, 200 Hz full-body trial, its poses tracked."""
+    import numpy as np
+    from gaitlab.joints import joint_centres
+    from gaitlab.signal import filtered_markers
+    from gaitlab.synth.markers import marker_set
+    from gaitlab.synth.walker import WalkerParams, generate_walk, geometry
+    from gaitlab.tracking import segment_poses
+    from gaitlab.trial import Markers, Trial
+    p = WalkerParams()
+    w = generate_walk(p, duration=60.0, rate=200.0)
+    mset = marker_set(geometry(p), p.height)
+    labels = tuple(mset)
+    pos = np.stack([w.kin.origin[s].v + np.einsum("nij,j->ni", w.kin.R[s].v, loc)
+                    for s, loc in (mset[k] for k in labels)], axis=1)
+    pos += np.random.default_rng(0).normal(0, 5e-4, pos.shape)
+    trial = Trial(markers=Markers(labels, pos, 200.0))
+    fm = filtered_markers(trial)
+    sp = segment_poses(trial, fm)
+    secs = _median_time(lambda: joint_centres(trial, fm, sp), repeats=3)
+    return {"case": "joint_centres 60 s at 200 Hz, cluster model, 15 segments", "frames": len(w.t),
+            "joint_centres_s": round(secs, 3)}
+
+
 def bench_kinetics(tmp: Path) -> dict:
     """Inverse dynamics of a 60 s, 200 Hz full-body walk (15 segments): spline derivatives of
     the poses, the tree Newton–Euler, JCS moments and powers — the joint_loads stage's work
@@ -192,7 +217,7 @@ def bench_report(tmp: Path) -> dict:
 
 
 CASES = {"read": bench_read, "inspect": bench_inspect, "pressure": bench_pressure, "synth": bench_synth,
-         "tracking": bench_tracking, "kinetics": bench_kinetics, "film_elements": bench_film_elements,
+         "tracking": bench_tracking, "body_model": bench_body_model, "kinetics": bench_kinetics, "film_elements": bench_film_elements,
          "report": bench_report}
 
 
