@@ -374,6 +374,7 @@ def cluster_lower_body(markers, poses=None, calibration: "SessionCalibration | N
         poses = track(markers, refs)
     mk = poses.filled
     o_p, R_p = pelvis_frame(mk["LASI"], mk["RASI"], mk["SACR"])
+    R_p, o_p = cluster_carried(poses, "pelvis", R_p, o_p, landmarks=("LASI", "RASI", "SACR"))
     rot, org, jc, methods, residual = {"pelvis": R_p}, {"pelvis": o_p}, {}, {}, {}
     for side, S, sg in (("left", "L", "_l"), ("right", "R", "_r")):
         lat = 1.0 if side == "left" else -1.0
@@ -406,14 +407,16 @@ def cluster_lower_body(markers, poses=None, calibration: "SessionCalibration | N
         x = _unit(mk[f"{S}TOE"] - mk[f"{S}HEE"])
         y0 = lat * (mk[f"{S}MT5"] - mk[f"{S}MT1"])
         y = _unit(y0 - np.einsum("ni,ni->n", y0, x)[:, None] * x)
-        rot["foot" + sg], org["foot" + sg] = np.stack([x, y, np.cross(x, y)], axis=2), ajc
+        R_f, _ = cluster_carried(poses, "foot" + sg, np.stack([x, y, np.cross(x, y)], axis=2), None,
+                                 landmarks=(f"{S}HEE", f"{S}TOE", f"{S}MT1", f"{S}MT5"))
+        rot["foot" + sg], org["foot" + sg] = R_f, ajc
     if "trunk" in poses.segments:
         _cluster_upper_body(mk, poses, rot, org, jc, methods, residual, calibration)
     return ModelPoses(rot, org, jc, methods), residual
 
 
-def cluster_carried(poses, segment: str, rotation: np.ndarray, origin: np.ndarray, *,
-                    landmarks) -> tuple[np.ndarray, np.ndarray]:
+def cluster_carried(poses, segment: str, rotation: np.ndarray, origin: np.ndarray | None, *,
+                    landmarks) -> tuple[np.ndarray, np.ndarray | None]:
     """An anatomical frame carried by its segment's tracked cluster (the calibrated anatomical
     system of Cappozzo et al. 1995, Clin Biomech 10:171), where every landmark that builds the
     frame belongs to that cluster.
@@ -431,7 +434,8 @@ def cluster_carried(poses, segment: str, rotation: np.ndarray, origin: np.ndarra
     poses : SegmentPoses (:func:`gaitlab.tracking.track`)
     segment : str
     rotation : ndarray (n, 3, 3), lab_from_anatomical, from the landmarks in each frame
-    origin : ndarray (n, 3), m, lab frame
+    origin : ndarray (n, 3), m, lab frame, or None (the rotation alone: an origin from another
+        segment's markers, such as the foot's ankle centre, is left to the caller)
     landmarks : the labels of the markers that build ``rotation`` and ``origin``
 
     Returns
@@ -444,13 +448,14 @@ def cluster_carried(poses, segment: str, rotation: np.ndarray, origin: np.ndarra
         return rotation, origin
     i = poses.segments.index(segment)
     Rc, Oc = poses.rotation[:, i], poses.origin[:, i]
-    ok = (np.isfinite(Rc).all(axis=(1, 2)) & np.isfinite(rotation).all(axis=(1, 2))
-          & np.isfinite(Oc).all(axis=1) & np.isfinite(origin).all(axis=1))
+    ok = np.isfinite(Rc).all(axis=(1, 2)) & np.isfinite(rotation).all(axis=(1, 2)) & np.isfinite(Oc).all(axis=1)
+    if origin is not None:
+        ok &= np.isfinite(origin).all(axis=1)
     if not ok.any():
         return rotation, origin
     U, _, Vt = np.linalg.svd(np.einsum("nji,njk->ik", Rc[ok], rotation[ok]))
     C = U @ np.diag([1.0, 1.0, np.sign(np.linalg.det(U @ Vt))]) @ Vt   # cluster_from_anatomical
-    return Rc @ C, carried_point(Rc, Oc, origin, frames=ok)
+    return Rc @ C, (None if origin is None else carried_point(Rc, Oc, origin, frames=ok))
 
 
 def carried_point(rotation: np.ndarray, base: np.ndarray, point: np.ndarray, *, frames=None) -> np.ndarray:

@@ -283,3 +283,46 @@ def test_head_com_is_its_markers_centroid(lab):
     print("head COM error RMS (mm)", {k: np.round(1e3 * v, 3) for k, v in rms.items()})
     assert rms[0.0].max() < 1e-9
     assert np.all(np.abs(rms[0.0005] / 0.00025 - 1) < 0.10)
+
+
+def _landmark_frames(mk: Markers) -> dict:
+    """The pelvis and foot frames as their landmarks give them in each frame (the model's
+    definitions, written out here): pelvis y RASI→LASI, x from SACR towards mid-ASIS
+    orthogonal to y; foot x HEE→TOE, y along MT1→MT5 laterally."""
+    from gaitlab.joints import _unit
+
+    def frame(x, y0):
+        x = _unit(x)
+        y = _unit(y0 - np.einsum("ni,ni->n", y0, x)[:, None] * x)
+        return np.stack([x, y, np.cross(x, y)], axis=2)
+    y = _unit(mk["LASI"] - mk["RASI"])
+    x0 = 0.5 * (mk["LASI"] + mk["RASI"]) - mk["SACR"]
+    x = _unit(x0 - np.einsum("ni,ni->n", x0, y)[:, None] * y)
+    out = {"pelvis": np.stack([x, y, np.cross(x, y)], axis=2)}
+    for S, sg, lat in (("L", "_l", 1.0), ("R", "_r", -1.0)):
+        out["foot" + sg] = frame(mk[f"{S}TOE"] - mk[f"{S}HEE"], lat * (mk[f"{S}MT5"] - mk[f"{S}MT1"]))
+    return out
+
+
+def test_pelvis_and_foot_frames_carried_by_their_clusters(lab):
+    """The pelvis frame (LASI, RASI, SACR) and the foot's rotation (HEE, TOE, MT1, MT5) are
+    carried by their clusters, whose markers include those landmarks (the foot's origin, the
+    ankle centre, comes from the shank's malleoli and stays as measured): with 0.5 mm white
+    marker noise their orientation error is below 0.95 of the landmark frames' about every
+    axis. Measured, x/y/z: pelvis 2.60/2.82/1.99 mrad against 2.83/3.57/2.99 (ratios 0.92,
+    0.79, 0.67), left foot 6.35/2.45/2.60 against 9.85/3.04/3.15 (0.64, 0.81, 0.83); the
+    pelvis, hip, ankle and foot-progression angles' noise 3–36 % lower by component (the ankle's
+    0.16/0.38/0.53° RMS against 0.19/0.56/0.55°, three noise draws). The thigh and shank are not carried:
+    there the landmark frame's long axis (hip to knee, knee to ankle) fixes flexion and
+    abduction better than the cluster's spread does (thigh 1.17/1.49 against 1.61/2.32 mrad),
+    though the cluster would fix the axial rotation better (4.83 against 7.21)."""
+    z = _truth(lab, "walk01")
+    labels = tuple(z["marker_labels"])
+    rng = np.random.default_rng(11)
+    mk = Markers(labels, z["markers_clean"] + rng.normal(0.0, 0.0005, z["markers_clean"].shape), 100.0)
+    _, jc = _angles_from_markers(mk)
+    for seg, landmark in _landmark_frames(mk).items():
+        R_true = z["R"][:, SEGMENTS.index(seg)]
+        e_carried, e_landmark = _angle_errors(jc.poses.rotation[seg], R_true), _angle_errors(landmark, R_true)
+        print(seg, "orientation error (mrad) carried", np.round(1e3 * e_carried, 2), "landmarks", np.round(1e3 * e_landmark, 2))
+        assert (e_carried < 0.95 * e_landmark).all(), seg
