@@ -404,8 +404,8 @@ def joint_loads(trial, filtered_markers, joint_centres, wrenches, gait_events, *
     in the default pipeline). A number: the raw markers and the plates low-passed at it and
     the body model rebuilt from those markers (:meth:`gaitlab.joints.JointCentres.refit`).
     What the choice costs, measured: on the synthetic walker with the lab's default noise
-    (24 seeds), 6 Hz leaves the hip's peak moments 3.9–6.1 % low and the knee's 1.5–3.7 % high,
-    10 Hz keeps every peak within 5 % (hip −4.1…+0.8 %); on Vicon's gait-raw (50 Hz) 6 Hz
+    (24 seeds), 6 Hz leaves the hip's peak moments 2.6–4.2 % low and the knee's 1.6–3.2 % high,
+    10 Hz keeps them within −3.0…+2.1 % and −1.1…+3.7 %; on Vicon's gait-raw (50 Hz) 6 Hz
     agrees best with Plug-in Gait (hip power r 0.93–0.96; 15 Hz: 0.80–0.83).
 
     Body mass from the subject, else estimated from the plates over whole strides (and said

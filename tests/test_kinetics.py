@@ -101,23 +101,23 @@ def _stance_moments(jl, z, meta, cutoff):
 def test_peak_moments_with_default_noise(session, truth):
     """Default marker and plate noise, kinetics cut-off 10 Hz for markers and plates alike:
     peak sagittal ankle, knee and hip moments over stance within 5 % of the truth (the issue's
-    figure and criterion; measured on this seed: hip ≤ 1.7 %, knee ≤ 3.0 %, ankle ≤ 1.0 %), and
+    figure and criterion; measured on this seed: hip ≤ 2.1 %, knee ≤ 2.9 %, ankle ≤ 0.5 %), and
     within 5 % of the truth low-passed at the same 10 Hz (the pipeline's own error, from noise
     and estimation). Over seeds 3–26 (216 peaks, 72 a joint), against the raw truth:
 
     ========  ==============  ==============  ==============
     cut-off   hip             knee            ankle
     ========  ==============  ==============  ==============
-    6 Hz      −6.1…−3.9 %     +1.5…+3.7 %     −0.3…+0.8 %
-    8 Hz      −4.8…−1.3 %     +0.8…+3.3 %     −0.8…+0.3 %
-    10 Hz     −4.1…+0.8 %     −0.6…+3.7 %     −1.0…0.0 %
+    6 Hz      −4.2…−2.6 %     +1.6…+3.2 %     +0.8…+1.1 %
+    8 Hz      −3.3…0.0 %      +0.7…+3.3 %     +0.7…+0.9 %
+    10 Hz     −3.0…+2.1 %     −1.1…+3.7 %     +0.5…+0.8 %
     ========  ==============  ==============  ==============
 
-    so every peak is within 5 % at 8 and 10 Hz; at 6 Hz, the pipeline's default, the filter takes
-    4–6 % of the hip peaks (the loading peak, 1.6 N·m/kg at 7 % of the cycle, is sharp: it rises
-    by ~1.1 N·m/kg in 70 ms). Before the walker's trunk and head moved as a person's (:data:`UPPER_BODY
-    <gaitlab.synth.walker.UPPER_BODY>`) the 6 Hz figures were −4.6…−2.6 %, +2.8…+4.7 % and
-    +0.2…+0.7 %.
+    so every peak is within 5 % at every one of these cut-offs; at 6 Hz, the pipeline's
+    default, the filter takes 2.6–4.2 % of the hip peaks (the loading peak, at 7 % of the
+    cycle, is sharp). Measured at stop 25 (the same within 0.1 % before and after the pelvis
+    and feet were carried by their clusters); this table's earlier version, measured on an
+    earlier walker, gave −6.1…−3.9 % for the hip at 6 Hz.
     Before the walker's forefoot rolled off (stop 17) its stance moments oscillated at ~4–7 Hz,
     15 Hz was needed to keep their peaks, and 0.5 mm of marker noise, through the segments'
     COM accelerations (1.2–1.6 m/s² RMS at 15 Hz), put 5 of the 216 peaks over 5 % (up to
