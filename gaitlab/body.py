@@ -401,6 +401,8 @@ def cluster_lower_body(markers, poses=None, calibration: "SessionCalibration | N
                 a_lab = np.einsum("nij,j->ni", poses.rotation[:, it], knee_axis[1])
                 y = a_lab * np.sign(np.nanmean(np.einsum("ni,ni->n", a_lab, y)))
                 methods["knee_axis" + sg] = "sara_functional"
+            else:
+                y = cluster_direction(poses, seg + sg, y, landmarks=(latm, medm))
             rot[seg + sg], org[seg + sg] = _frame(prox, dist, y), prox
         # foot: x from the heel to the toe marker, y along the metatarsal heads (MT1→MT5
         # laterally on the left), so ankle inversion is measured, not assumed zero
@@ -413,6 +415,14 @@ def cluster_lower_body(markers, poses=None, calibration: "SessionCalibration | N
     if "trunk" in poses.segments:
         _cluster_upper_body(mk, poses, rot, org, jc, methods, residual, calibration)
     return ModelPoses(rot, org, jc, methods), residual
+
+
+def _carrying_cluster(poses, segment: str, landmarks) -> int | None:
+    """Index of ``segment`` in tracked ``poses`` if its cluster holds every one of ``landmarks``."""
+    refs = getattr(poses, "references", {}).get(segment, {})
+    if segment not in getattr(poses, "segments", ()) or not set(landmarks) <= set(refs):
+        return None
+    return poses.segments.index(segment)
 
 
 def cluster_carried(poses, segment: str, rotation: np.ndarray, origin: np.ndarray | None, *,
@@ -443,10 +453,9 @@ def cluster_carried(poses, segment: str, rotation: np.ndarray, origin: np.ndarra
     rotation (n, 3, 3), origin (n, 3): new arrays (NaN where the cluster is not tracked), or the
     inputs where the frame is not carried.
     """
-    refs = getattr(poses, "references", {}).get(segment, {})
-    if segment not in getattr(poses, "segments", ()) or not set(landmarks) <= set(refs):
+    i = _carrying_cluster(poses, segment, landmarks)
+    if i is None:
         return rotation, origin
-    i = poses.segments.index(segment)
     Rc, Oc = poses.rotation[:, i], poses.origin[:, i]
     ok = np.isfinite(Rc).all(axis=(1, 2)) & np.isfinite(rotation).all(axis=(1, 2)) & np.isfinite(Oc).all(axis=1)
     if origin is not None:
@@ -456,6 +465,21 @@ def cluster_carried(poses, segment: str, rotation: np.ndarray, origin: np.ndarra
     U, _, Vt = np.linalg.svd(np.einsum("nji,njk->ik", Rc[ok], rotation[ok]))
     C = U @ np.diag([1.0, 1.0, np.sign(np.linalg.det(U @ Vt))]) @ Vt   # cluster_from_anatomical
     return Rc @ C, (None if origin is None else carried_point(Rc, Oc, origin, frames=ok))
+
+
+def cluster_direction(poses, segment: str, vector: np.ndarray, *, landmarks) -> np.ndarray:
+    """A direction between landmarks (n, 3), carried by their segment's tracked cluster where
+    both are in it (as :func:`cluster_carried`, for one axis): its mean in the cluster's frame,
+    carried back to the lab in every frame; otherwise ``vector`` as given. For a segment frame
+    whose long axis runs from joint centre to joint centre (thigh, shank, arms): that axis keeps
+    its landmarks' precision and the rotation about it gets the cluster's."""
+    i = _carrying_cluster(poses, segment, landmarks)
+    if i is None:
+        return vector
+    Rc = poses.rotation[:, i]
+    local = np.einsum("nji,nj->ni", Rc, vector)
+    ok = np.isfinite(local).all(axis=1)
+    return Rc @ local[ok].mean(axis=0) if ok.any() else vector
 
 
 def carried_point(rotation: np.ndarray, base: np.ndarray, point: np.ndarray, *, frames=None) -> np.ndarray:
@@ -507,7 +531,8 @@ def _cluster_upper_body(mk, poses, rot, org, jc, methods, residual, calibration=
         methods.update({"elbow" + sg: "epicondyle_midpoint", "wrist" + sg: "styloid_midpoint"})
         for seg, prox, dist, latm, medm in (("upper_arm", sjc, ejc, f"{S}ELB", f"{S}ELM"),
                                            ("forearm", ejc, wjc, f"{S}WRA", f"{S}WRB")):
-            rot[seg + sg], org[seg + sg] = _frame(prox, dist, lat * (mk[latm] - mk[medm])), prox
+            y = cluster_direction(poses, seg + sg, lat * (mk[latm] - mk[medm]), landmarks=(latm, medm))
+            rot[seg + sg], org[seg + sg] = _frame(prox, dist, y), prox
 
 
 # ------------------------------------------------------------------ session calibration

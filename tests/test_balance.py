@@ -24,7 +24,7 @@ from gaitlab.tracking import segment_poses
 
 #: markers and plates low-passed at this cut-off for the body's dynamics in the default-noise
 #: tests (``[joint_loads] cutoff_hz``): over seeds 3–8 (36 cycles per plane) the WBAM ranges
-#: come out sagittal −1.0…+0.3 %, transverse −3.9…+3.2 % and frontal −3.1…+2.9 % of the
+#: come out sagittal −1.0…+0.3 %, transverse −3.9…+2.7 % and frontal −3.1…+3.0 % of the
 #: truth's (see :func:`test_walk_against_truth_with_default_noise`); at 6 Hz the filter cuts
 #: the sagittal ones by 3–4 %
 BODY_CUTOFF_HZ = 10.0
@@ -176,14 +176,15 @@ def test_limits_and_margins_noise_free_equal_truth_metrics(quiet):
 def test_walk_against_truth_with_default_noise(session, noisy_walk):
     """Default noise, markers and plates low-passed at :data:`BODY_CUTOFF_HZ` for the body's
     dynamics: per-cycle sagittal and transverse WBAM ranges within 5 % of the truth's (issue;
-    measured on this seed −0.4…+0.2 % and −3.9…−0.5 %; over seeds 3–8, 36 cycles, −1.0…+0.3 %
-    and −3.9…+3.2 %; noise-free −0.6…−0.5 % and −1.6…−1.1 % (the filter and the de Leva
+    measured on this seed −0.4…+0.2 % and −3.9…−0.2 %; over seeds 3–8, 36 cycles, −1.0…+0.3 %
+    and −3.9…+2.7 %; noise-free −0.6…−0.5 % and −1.6…−1.1 % (the filter and the de Leva
     model). Before the trunk, pelvis and foot frames were carried by their clusters
-    (:func:`gaitlab.body.cluster_carried`) and the head's origin by the head
+    (:func:`gaitlab.body.cluster_carried`), the limbs' lateral axes likewise
+    (:func:`gaitlab.body.cluster_direction`) and the head's origin by the head
     (:func:`gaitlab.body.carried_point`) they were −1.2…+0.9 % and −3.7…+4.1 % over seeds 3–8,
     and the noise of the whole-body H (seed 3, against the same walk noise-free)
     0.072/0.067/0.030 kg·m²/s RMS frontal/sagittal/transverse, 0.18 at worst in transverse; now
-    0.048/0.045/0.024, 0.10 at worst; the frontal ranges in the test below);
+    0.048/0.045/0.022, 0.11 at worst; the frontal ranges in the test below);
     loading and push-off RCOF peaks within 0.01 (issue) of the same definition applied to the
     exact foot loads; the sagittal placement limit within 1 % of stride (issue) and the frontal
     one within 5 % of step width of the limits computed from the exact H, COM and COPs; the MoS
@@ -232,8 +233,8 @@ def test_walk_against_truth_with_default_noise(session, noisy_walk):
 
 def test_frontal_wbam_range_at_default_noise(session, noisy_walk):
     """The issue's 5 % for the per-cycle frontal WBAM ranges at default noise (the sagittal and
-    transverse ones in the test above); measured on this seed −0.6…+0.3 %, over seeds 3–8
-    (36 cycles) −3.1…+2.9 %, noise-free −1.2…−0.8 %. Before the head's origin was carried by
+    transverse ones in the test above); measured on this seed −0.5…+0.4 %, over seeds 3–8
+    (36 cycles) −3.1…+3.0 %, noise-free −1.2…−0.8 %. Before the head's origin was carried by
     the head (:func:`gaitlab.body.carried_point`; the head, 0.7 m above the body's COM, then
     carried 0.051 of the frontal H's 0.069 kg·m²/s RMS of noise) they were −2.9…+5.3 % over
     seeds 3–8, one cycle over 5 %. Until the walker's trunk and head moved as

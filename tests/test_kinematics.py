@@ -312,10 +312,11 @@ def test_pelvis_and_foot_frames_carried_by_their_clusters(lab):
     axis. Measured, x/y/z: pelvis 2.60/2.82/1.99 mrad against 2.83/3.57/2.99 (ratios 0.92,
     0.79, 0.67), left foot 6.35/2.45/2.60 against 9.85/3.04/3.15 (0.64, 0.81, 0.83); the
     pelvis, hip, ankle and foot-progression angles' noise 3–36 % lower by component (the ankle's
-    0.16/0.38/0.53° RMS against 0.19/0.56/0.55°, three noise draws). The thigh and shank are not carried:
-    there the landmark frame's long axis (hip to knee, knee to ankle) fixes flexion and
-    abduction better than the cluster's spread does (thigh 1.17/1.49 against 1.61/2.32 mrad),
-    though the cluster would fix the axial rotation better (4.83 against 7.21)."""
+    0.16/0.38/0.53° RMS against 0.19/0.56/0.55°, three noise draws, before the shank's lateral
+    axis was carried too). The thigh and shank are not carried whole: there the long axis
+    from centre to centre (hip to knee, knee to ankle) fixes flexion and abduction better than
+    the cluster's spread does (thigh 1.17/1.49 against 1.61/2.32 mrad); only their lateral
+    direction is (the test below)."""
     z = _truth(lab, "walk01")
     labels = tuple(z["marker_labels"])
     rng = np.random.default_rng(11)
@@ -326,3 +327,33 @@ def test_pelvis_and_foot_frames_carried_by_their_clusters(lab):
         e_carried, e_landmark = _angle_errors(jc.poses.rotation[seg], R_true), _angle_errors(landmark, R_true)
         print(seg, "orientation error (mrad) carried", np.round(1e3 * e_carried, 2), "landmarks", np.round(1e3 * e_landmark, 2))
         assert (e_carried < 0.95 * e_landmark).all(), seg
+
+
+def test_limb_frames_take_their_lateral_axis_from_the_cluster(lab):
+    """Thigh, shank, upper arm and forearm: the long axis from joint centre to joint centre,
+    the lateral direction (KNE−KNM, ANK−ANM, ELB−ELM, WRA−WRB, each pair in its segment's
+    cluster) carried by the cluster (:func:`gaitlab.body.cluster_direction`). With 0.5 mm white
+    marker noise the rotation error about the long axis is below 0.8 of that of the same frame
+    with the lateral direction measured in each frame, and about the other two axes within 1 %
+    of it (the long axis is the same). Measured, left side, about the long axis: thigh 4.83
+    against 7.21 mrad, shank 5.99 against 9.73, upper arm 7.87 against 10.84, forearm 8.96
+    against 12.96; both sides 0.60–0.75, the upper arms' three-marker-and-epicondyles clusters
+    the least; the hip, knee and ankle rotation angles' noise 0.30/0.41/0.35° RMS against
+    0.44/0.65/0.55° (three noise draws)."""
+    from gaitlab.body import _frame
+    z = _truth(lab, "walk01")
+    labels = tuple(z["marker_labels"])
+    rng = np.random.default_rng(11)
+    mk = Markers(labels, z["markers_clean"] + rng.normal(0.0, 0.0005, z["markers_clean"].shape), 100.0)
+    _, jc = _angles_from_markers(mk)
+    J = jc.poses.joint_centres
+    for S, sg, lat in (("L", "_l", 1.0), ("R", "_r", -1.0)):
+        for seg, prox, dist, latm, medm in (("thigh", "hip", "knee", "KNE", "KNM"), ("shank", "knee", "ankle", "ANK", "ANM"),
+                                           ("upper_arm", "shoulder", "elbow", "ELB", "ELM"),
+                                           ("forearm", "elbow", "wrist", "WRA", "WRB")):
+            per_frame = _frame(J[prox + sg], J[dist + sg], lat * (mk[S + latm] - mk[S + medm]))
+            R_true = z["R"][:, SEGMENTS.index(seg + sg)]
+            e_model, e_frame = _angle_errors(jc.poses.rotation[seg + sg], R_true), _angle_errors(per_frame, R_true)
+            print(seg + sg, "orientation error (mrad) model", np.round(1e3 * e_model, 2), "lateral per frame", np.round(1e3 * e_frame, 2))
+            assert e_model[2] < 0.8 * e_frame[2], seg + sg
+            assert np.all(np.abs(e_model[:2] / e_frame[:2] - 1) < 0.01), seg + sg

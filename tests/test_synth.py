@@ -445,7 +445,7 @@ def test_walker_frontal_and_transverse_wbam_like_a_persons(wbam_person_and_walke
     """The walker's frontal and transverse WBAM ranges within a factor of 1.5 of a person's:
     the subject of c3d.org's Qualisys sample (measured 0.054 frontal, 0.022–0.025 transverse,
     M·V·h_COM), the walker at that subject's 1.45 m/s and 125 steps/min, scaled to the subject's
-    COM height (1.60 m tall; measured 0.056 and 0.030: 1.04 and 1.18–1.36 of the subject's). The factor allows for one subject and one
+    COM height (1.60 m tall; measured 0.056 and 0.030: 1.04 and 1.20–1.37 of the subject's). The factor allows for one subject and one
     stride a side, measured through the pipeline's own model, against one walker's style; it
     separates a person's size from what the walker had before its trunk and head moved as that
     subject's did (frontal about 0.6 of the subject's, transverse 1.6–1.9 of it)."""
