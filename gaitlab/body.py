@@ -341,7 +341,8 @@ SCORE_MIN_CONDITIONING = 0.005
 
 def cluster_shape(markers, labels) -> np.ndarray:
     """Rigid cluster geometry (k, 3) m from a moving trial: the first frame that sees every
-    marker, refined once as the mean of all frames mapped back through their fitted poses."""
+    marker, refined once as the median of all frames mapped back through their fitted poses
+    (a median, so that a marker that jumps or swaps in a few frames does not bend the shape)."""
     from .tracking import fit_poses
     pos = markers.select(labels).positions
     full = np.flatnonzero(~np.isnan(pos).any(axis=(1, 2)))
@@ -350,7 +351,7 @@ def cluster_shape(markers, labels) -> np.ndarray:
     ref = pos[full[0]] - pos[full[0]].mean(axis=0)
     fit = fit_poses(pos, ref)
     back = np.einsum("nji,nkj->nki", fit.rotation, pos - fit.translation[:, None, :])
-    ref = np.nanmean(back, axis=0)
+    ref = np.nanmedian(back, axis=0)
     return ref - ref.mean(axis=0)
 
 
@@ -417,12 +418,19 @@ def cluster_lower_body(markers, poses=None, calibration: "SessionCalibration | N
     return ModelPoses(rot, org, jc, methods), residual
 
 
-def _carrying_cluster(poses, segment: str, landmarks) -> int | None:
-    """Index of ``segment`` in tracked ``poses`` if its cluster holds every one of ``landmarks``."""
+def _carrying_cluster(poses, segment: str, landmarks) -> tuple[int, np.ndarray] | None:
+    """Index of ``segment`` in tracked ``poses`` if its cluster holds every one of ``landmarks``,
+    and the frames (n,) bool in which the tracking dropped none of them as an outlier (only
+    those frames say where the landmarks sit in the cluster)."""
     refs = getattr(poses, "references", {}).get(segment, {})
     if segment not in getattr(poses, "segments", ()) or not set(landmarks) <= set(refs):
         return None
-    return poses.segments.index(segment)
+    i = poses.segments.index(segment)
+    dropped = getattr(poses, "dropped", {}).get(segment)
+    if dropped is None or not dropped.size:
+        return i, np.ones(poses.rotation.shape[0], bool)
+    order = list(refs)
+    return i, ~dropped[:, [order.index(m) for m in landmarks]].any(axis=1)
 
 
 def cluster_carried(poses, segment: str, rotation: np.ndarray, origin: np.ndarray | None, *,
@@ -432,7 +440,10 @@ def cluster_carried(poses, segment: str, rotation: np.ndarray, origin: np.ndarra
     frame belongs to that cluster.
 
     The frame's pose in the cluster's frame is averaged over the frames where both are seen
-    (the mean rotation projected back onto SO(3); the mean origin), and then composed with the
+    and the tracking kept all the frame's landmarks (a marker it dropped as an outlier, a
+    swap or a jump, says nothing of where the landmark sits; measured: a 30 mm jump of CLAV
+    for 0.2 s leaves the carried trunk frame exact, noise-free, which averaged in would have
+    tilted by 3.3 mrad everywhere) (the mean rotation projected back onto SO(3); the mean origin), and then composed with the
     cluster's pose in every frame. For a rigid cluster this is the frame the landmarks give, with
     the noise of a least-squares fit to all the cluster's markers instead of that of the few
     landmarks that span each axis. A frame built from markers outside the cluster (the IOR
@@ -453,11 +464,12 @@ def cluster_carried(poses, segment: str, rotation: np.ndarray, origin: np.ndarra
     rotation (n, 3, 3), origin (n, 3): new arrays (NaN where the cluster is not tracked), or the
     inputs where the frame is not carried.
     """
-    i = _carrying_cluster(poses, segment, landmarks)
-    if i is None:
+    found = _carrying_cluster(poses, segment, landmarks)
+    if found is None:
         return rotation, origin
+    i, ok = found
     Rc, Oc = poses.rotation[:, i], poses.origin[:, i]
-    ok = np.isfinite(Rc).all(axis=(1, 2)) & np.isfinite(rotation).all(axis=(1, 2)) & np.isfinite(Oc).all(axis=1)
+    ok = ok & np.isfinite(Rc).all(axis=(1, 2)) & np.isfinite(rotation).all(axis=(1, 2)) & np.isfinite(Oc).all(axis=1)
     if origin is not None:
         ok &= np.isfinite(origin).all(axis=1)
     if not ok.any():
@@ -473,12 +485,13 @@ def cluster_direction(poses, segment: str, vector: np.ndarray, *, landmarks) -> 
     carried back to the lab in every frame; otherwise ``vector`` as given. For a segment frame
     whose long axis runs from joint centre to joint centre (thigh, shank, arms): that axis keeps
     its landmarks' precision and the rotation about it gets the cluster's."""
-    i = _carrying_cluster(poses, segment, landmarks)
-    if i is None:
+    found = _carrying_cluster(poses, segment, landmarks)
+    if found is None:
         return vector
+    i, ok = found
     Rc = poses.rotation[:, i]
     local = np.einsum("nji,nj->ni", Rc, vector)
-    ok = np.isfinite(local).all(axis=1)
+    ok = ok & np.isfinite(local).all(axis=1)
     return Rc @ local[ok].mean(axis=0) if ok.any() else vector
 
 

@@ -357,3 +357,46 @@ def test_limb_frames_take_their_lateral_axis_from_the_cluster(lab):
             print(seg + sg, "orientation error (mrad) model", np.round(1e3 * e_model, 2), "lateral per frame", np.round(1e3 * e_frame, 2))
             assert e_model[2] < 0.8 * e_frame[2], seg + sg
             assert np.all(np.abs(e_model[:2] / e_frame[:2] - 1) < 0.01), seg + sg
+
+
+def test_carried_frame_ignores_a_landmark_the_tracking_dropped(lab):
+    """A landmark that jumps (a swap, a reflection) for 0.2 s is dropped from its cluster's fit
+    by the tracking (deviation > 10 mm), and the carried frame leaves those frames out of its
+    average: noise-free (CLAV 30 mm forward for 20 frames), the trunk frame stays within 1e-9
+    rad of the walker's in every frame, the jump's included, where the frame built from the
+    landmarks is off by 68 mrad (3.9°) about y. Averaged in, those frames would have tilted
+    the carried frame by 3.3 mrad about y in every other frame (asserted > 2 mrad, to show the
+    drop matters). The cluster's shape, taken from the trial itself, is a median over frames
+    (:func:`gaitlab.body.cluster_shape`); with a mean the jump bent it by 1.4 mm and the
+    carried frame by 0.14 mrad RMS."""
+    from dataclasses import replace as dc_replace
+    from gaitlab.body import cluster_carried
+    z = _truth(lab, "walk01")
+    labels = tuple(z["marker_labels"])
+    pos = np.array(z["markers_clean"])
+    jump = slice(200, 220)
+    pos[jump, labels.index("CLAV"), 0] += 0.03
+    mk = Markers(labels, pos, 100.0)
+    t = Trial(markers=mk)
+    fm = replace(filtered_markers(t, cutoff_hz=6.0), markers=mk)
+    sp = segment_poses(t, fm)
+    jc = joint_centres(t, fm, sp)
+    R_true = z["R"][:, SEGMENTS.index("trunk")]
+    assert sp.dropped["trunk"][jump, list(sp.references["trunk"]).index("CLAV")].all()
+    assert _angle_errors(jc.poses.rotation["trunk"], R_true).max() < 1e-9
+    # the frame the landmarks give, and the carried one without the tracking's drops
+    from gaitlab.joints import _unit
+    top, bottom = 0.5 * (mk["C7"] + mk["CLAV"]), 0.5 * (mk["T10"] + mk["STRN"])
+    ez = _unit(top - bottom)
+    y = mk["LSHO"] - mk["RSHO"]
+    ey = _unit(y - np.einsum("ni,ni->n", y, ez)[:, None] * ez)
+    landmark = np.stack([np.cross(ey, ez), ey, ez], axis=2)
+    undropped = dc_replace(sp, dropped={})
+    R_all, _ = cluster_carried(undropped, "trunk", landmark, bottom,
+                               landmarks=("C7", "CLAV", "T10", "STRN", "LSHO", "RSHO"))
+    rest = np.ones(len(pos), bool)
+    rest[jump] = False
+    print("trunk error (mrad): landmarks in the jump", np.round(1e3 * _angle_errors(landmark[jump], R_true[jump]), 2),
+          "carried with the jump averaged in, elsewhere", np.round(1e3 * _angle_errors(R_all[rest], R_true[rest]), 2))
+    assert _angle_errors(landmark[jump], R_true[jump]).max() > 0.05
+    assert _angle_errors(R_all[rest], R_true[rest]).max() > 0.002
