@@ -83,12 +83,12 @@ def bench_synth(tmp: Path) -> dict:
             "session_s": round(full, 2), "session_mb": round(size / 2**20, 1), "walk_s": round(walk, 3)}
 
 
-def bench_tracking(tmp: Path) -> dict:
-    """SVD tracking of a 60 s, 200 Hz trial with all 15 segments (86 markers)."""
+def _full_body_markers():
+    """The walker's full marker set over 60 s at 200 Hz with 0.5 mm of noise: (Markers, the
+    marker set {label: (segment, local position)})."""
     import numpy as np
     from gaitlab.synth.markers import marker_set
     from gaitlab.synth.walker import WalkerParams, generate_walk, geometry
-    from gaitlab.tracking import track
     from gaitlab.trial import Markers
     p = WalkerParams()
     w = generate_walk(p, duration=60.0, rate=200.0)
@@ -97,7 +97,13 @@ def bench_tracking(tmp: Path) -> dict:
     pos = np.stack([w.kin.origin[s].v + np.einsum("nij,j->ni", w.kin.R[s].v, loc)
                     for s, loc in (mset[k] for k in labels)], axis=1)
     pos += np.random.default_rng(0).normal(0, 5e-4, pos.shape)
-    mk = Markers(labels, pos, 200.0)
+    return Markers(labels, pos, 200.0), mset
+
+
+def bench_tracking(tmp: Path) -> dict:
+    """SVD tracking of a 60 s, 200 Hz trial with all 15 segments (86 markers)."""
+    from gaitlab.tracking import track
+    mk, mset = _full_body_markers()
     clusters = {}
     for k, (s, loc) in mset.items():
         clusters.setdefault(s, {})[k] = loc
@@ -107,27 +113,18 @@ def bench_tracking(tmp: Path) -> dict:
 
 
 def bench_body_model(tmp: Path) -> dict:
-    """The joint_centres stage (the cluster model: SCoRE hips and shoulders, landmark frames,
-    the trunk carried by its cluster) on a 60 s, 200 Hz full-body trial, its poses tracked."""
-    import numpy as np
+    """The joint_centres stage (the cluster model: SCoRE hips and shoulders, landmark frames
+    carried by their clusters) on a 60 s, 200 Hz full-body trial, its poses tracked."""
     from gaitlab.joints import joint_centres
     from gaitlab.signal import filtered_markers
-    from gaitlab.synth.markers import marker_set
-    from gaitlab.synth.walker import WalkerParams, generate_walk, geometry
     from gaitlab.tracking import segment_poses
-    from gaitlab.trial import Markers, Trial
-    p = WalkerParams()
-    w = generate_walk(p, duration=60.0, rate=200.0)
-    mset = marker_set(geometry(p), p.height)
-    labels = tuple(mset)
-    pos = np.stack([w.kin.origin[s].v + np.einsum("nij,j->ni", w.kin.R[s].v, loc)
-                    for s, loc in (mset[k] for k in labels)], axis=1)
-    pos += np.random.default_rng(0).normal(0, 5e-4, pos.shape)
-    trial = Trial(markers=Markers(labels, pos, 200.0))
+    from gaitlab.trial import Trial
+    mk, _ = _full_body_markers()
+    trial = Trial(markers=mk)
     fm = filtered_markers(trial)
     sp = segment_poses(trial, fm)
     secs = _median_time(lambda: joint_centres(trial, fm, sp), repeats=3)
-    return {"case": "joint_centres 60 s at 200 Hz, cluster model, 15 segments", "frames": len(w.t),
+    return {"case": "joint_centres 60 s at 200 Hz, cluster model, 15 segments", "frames": mk.n_frames,
             "joint_centres_s": round(secs, 3)}
 
 
@@ -217,8 +214,8 @@ def bench_report(tmp: Path) -> dict:
 
 
 CASES = {"read": bench_read, "inspect": bench_inspect, "pressure": bench_pressure, "synth": bench_synth,
-         "tracking": bench_tracking, "body_model": bench_body_model, "kinetics": bench_kinetics, "film_elements": bench_film_elements,
-         "report": bench_report}
+         "tracking": bench_tracking, "body_model": bench_body_model, "kinetics": bench_kinetics,
+         "film_elements": bench_film_elements, "report": bench_report}
 
 
 def main(argv=None) -> None:
