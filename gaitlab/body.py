@@ -439,12 +439,12 @@ def cluster_carried(poses, segment: str, rotation: np.ndarray, origin: np.ndarra
     system of Cappozzo et al. 1995, Clin Biomech 10:171), where every landmark that builds the
     frame belongs to that cluster.
 
-    The frame's pose in the cluster's frame is averaged over the frames where both are seen
-    and the tracking kept all the frame's landmarks (a marker it dropped as an outlier, a
-    swap or a jump, says nothing of where the landmark sits; measured: a 30 mm jump of CLAV
-    for 0.2 s leaves the carried trunk frame exact, noise-free, which averaged in would have
-    tilted by 3.3 mrad everywhere) (the mean rotation projected back onto SO(3); the mean origin), and then composed with the
-    cluster's pose in every frame. For a rigid cluster this is the frame the landmarks give, with
+    The frame's pose in the cluster's frame is averaged (the mean rotation projected back onto
+    SO(3); the mean origin) and then composed with the cluster's pose in every frame. The
+    average is over the frames where both are seen and the tracking kept all the frame's
+    landmarks: a marker it dropped as an outlier, a swap or a jump, says nothing of where the
+    landmark sits (measured: a 30 mm jump of CLAV for 0.2 s leaves the carried trunk frame
+    exact, noise-free; averaged in, it would have tilted it by 3.3 mrad everywhere). For a rigid cluster this is the frame the landmarks give, with
     the noise of a least-squares fit to all the cluster's markers instead of that of the few
     landmarks that span each axis. A frame built from markers outside the cluster (the IOR
     trunk's acromions, which move with the shoulder girdle) is another definition, not a less
@@ -490,9 +490,9 @@ def cluster_direction(poses, segment: str, vector: np.ndarray, *, landmarks) -> 
         return vector
     i, ok = found
     Rc = poses.rotation[:, i]
-    local = np.einsum("nji,nj->ni", Rc, vector)
-    ok = ok & np.isfinite(local).all(axis=1)
-    return Rc @ local[ok].mean(axis=0) if ok.any() else vector
+    ok = ok & np.isfinite(Rc).all(axis=(1, 2)) & np.isfinite(vector).all(axis=1)
+    # a direction is a point of the frame seen from its origin
+    return carried_point(Rc, np.zeros_like(vector), vector, frames=ok) if ok.any() else vector
 
 
 def carried_point(rotation: np.ndarray, base: np.ndarray, point: np.ndarray, *, frames=None) -> np.ndarray:
