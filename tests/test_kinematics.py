@@ -207,6 +207,32 @@ def _angle_errors(R, R_true):
     return np.sqrt(np.nanmean(v ** 2, axis=0))
 
 
+def _noisy_markers(z, seed: int, sigma: float = 0.0005) -> Markers:
+    """The truth's clean markers with white noise of ``sigma`` m per coordinate."""
+    clean = z["markers_clean"]
+    return Markers(tuple(z["marker_labels"]), clean + np.random.default_rng(seed).normal(0.0, sigma, clean.shape), 100.0)
+
+
+def _landmark_frames(mk: Markers) -> dict:
+    """The trunk, pelvis and foot frames as their landmarks give them in each frame (the
+    model's definitions, written out here): trunk z from mid(T10, STRN) to mid(C7, CLAV), y
+    along RSHO→LSHO; pelvis y RASI→LASI, x from SACR towards mid-ASIS orthogonal to y; foot x
+    HEE→TOE, y along MT1→MT5 laterally."""
+    from gaitlab.joints import _unit
+
+    def frame(first, second, axes):      # ``first`` kept, ``second`` made orthogonal to it
+        a = _unit(first)
+        b = _unit(second - np.einsum("ni,ni->n", second, a)[:, None] * a)
+        return np.stack({"xy": [a, b, np.cross(a, b)], "yx": [b, a, np.cross(b, a)],
+                         "zy": [np.cross(b, a), b, a]}[axes], axis=2)
+    top, bottom = 0.5 * (mk["C7"] + mk["CLAV"]), 0.5 * (mk["T10"] + mk["STRN"])
+    out = {"trunk": frame(top - bottom, mk["LSHO"] - mk["RSHO"], "zy"),
+           "pelvis": frame(mk["LASI"] - mk["RASI"], 0.5 * (mk["LASI"] + mk["RASI"]) - mk["SACR"], "yx")}
+    for S, sg, lat in (("L", "_l", 1.0), ("R", "_r", -1.0)):
+        out["foot" + sg] = frame(mk[f"{S}TOE"] - mk[f"{S}HEE"], lat * (mk[f"{S}MT5"] - mk[f"{S}MT1"]), "xy")
+    return out
+
+
 def test_trunk_frame_carried_by_its_cluster(lab):
     """The trunk frame (z from mid(T10, STRN) to mid(C7, CLAV), y along RSHO→LSHO) is carried
     by the seven-marker trunk cluster (:func:`gaitlab.body.cluster_carried`): noise-free it is
@@ -217,22 +243,13 @@ def test_trunk_frame_carried_by_its_cluster(lab):
     line's √2·σ/d (d = 0.37 m), a ratio of 0.72; measured 1.30/1.48/1.42 mrad about x/y/z
     against 2.37/2.39/2.00 (ratios 0.55/0.62/0.71), and alike for the angular velocities
     through the pipeline at 10 Hz (ω noise 0.026/0.032/0.026 rad/s against 0.049/0.047/0.038)."""
-    from gaitlab.joints import _unit
     z = _truth(lab, "walk01")
-    labels = tuple(z["marker_labels"])
     R_true = z["R"][:, SEGMENTS.index("trunk")]
-    clean = z["markers_clean"]
-    _, jc = _angles_from_markers(Markers(labels, clean, 100.0))
+    _, jc = _angles_from_markers(Markers(tuple(z["marker_labels"]), z["markers_clean"], 100.0))
     assert _angle_errors(jc.poses.rotation["trunk"], R_true).max() < 1e-9
-    rng = np.random.default_rng(11)
-    noisy = clean + rng.normal(0.0, 0.0005, clean.shape)
-    mk = Markers(labels, noisy, 100.0)
+    mk = _noisy_markers(z, 11)
     _, jc = _angles_from_markers(mk)
-    top, bottom = 0.5 * (mk["C7"] + mk["CLAV"]), 0.5 * (mk["T10"] + mk["STRN"])
-    ez = _unit(top - bottom)
-    y = mk["LSHO"] - mk["RSHO"]
-    ey = _unit(y - np.einsum("ni,ni->n", y, ez)[:, None] * ez)
-    landmark = np.stack([np.cross(ey, ez), ey, ez], axis=2)
+    landmark = _landmark_frames(mk)["trunk"]
     e_carried, e_landmark = _angle_errors(jc.poses.rotation["trunk"], R_true), _angle_errors(landmark, R_true)
     print("trunk orientation error (mrad) carried", np.round(1e3 * e_carried, 2), "landmarks", np.round(1e3 * e_landmark, 2))
     assert (e_carried < 0.8 * e_landmark).all()
@@ -285,25 +302,6 @@ def test_head_com_is_its_markers_centroid(lab):
     assert np.all(np.abs(rms[0.0005] / 0.00025 - 1) < 0.10)
 
 
-def _landmark_frames(mk: Markers) -> dict:
-    """The pelvis and foot frames as their landmarks give them in each frame (the model's
-    definitions, written out here): pelvis y RASI→LASI, x from SACR towards mid-ASIS
-    orthogonal to y; foot x HEE→TOE, y along MT1→MT5 laterally."""
-    from gaitlab.joints import _unit
-
-    def frame(x, y0):
-        x = _unit(x)
-        y = _unit(y0 - np.einsum("ni,ni->n", y0, x)[:, None] * x)
-        return np.stack([x, y, np.cross(x, y)], axis=2)
-    y = _unit(mk["LASI"] - mk["RASI"])
-    x0 = 0.5 * (mk["LASI"] + mk["RASI"]) - mk["SACR"]
-    x = _unit(x0 - np.einsum("ni,ni->n", x0, y)[:, None] * y)
-    out = {"pelvis": np.stack([x, y, np.cross(x, y)], axis=2)}
-    for S, sg, lat in (("L", "_l", 1.0), ("R", "_r", -1.0)):
-        out["foot" + sg] = frame(mk[f"{S}TOE"] - mk[f"{S}HEE"], lat * (mk[f"{S}MT5"] - mk[f"{S}MT1"]))
-    return out
-
-
 def test_pelvis_and_foot_frames_carried_by_their_clusters(lab):
     """The pelvis frame (LASI, RASI, SACR) and the foot's rotation (HEE, TOE, MT1, MT5) are
     carried by their clusters, whose markers include those landmarks (the foot's origin, the
@@ -318,11 +316,11 @@ def test_pelvis_and_foot_frames_carried_by_their_clusters(lab):
     the cluster's spread does (thigh 1.17/1.49 against 1.61/2.32 mrad); only their lateral
     direction is (the test below)."""
     z = _truth(lab, "walk01")
-    labels = tuple(z["marker_labels"])
-    rng = np.random.default_rng(11)
-    mk = Markers(labels, z["markers_clean"] + rng.normal(0.0, 0.0005, z["markers_clean"].shape), 100.0)
+    mk = _noisy_markers(z, 11)
     _, jc = _angles_from_markers(mk)
-    for seg, landmark in _landmark_frames(mk).items():
+    frames = _landmark_frames(mk)
+    for seg in ("pelvis", "foot_l", "foot_r"):
+        landmark = frames[seg]
         R_true = z["R"][:, SEGMENTS.index(seg)]
         e_carried, e_landmark = _angle_errors(jc.poses.rotation[seg], R_true), _angle_errors(landmark, R_true)
         print(seg, "orientation error (mrad) carried", np.round(1e3 * e_carried, 2), "landmarks", np.round(1e3 * e_landmark, 2))
@@ -342,9 +340,7 @@ def test_limb_frames_take_their_lateral_axis_from_the_cluster(lab):
     0.44/0.65/0.55° (three noise draws)."""
     from gaitlab.body import _frame
     z = _truth(lab, "walk01")
-    labels = tuple(z["marker_labels"])
-    rng = np.random.default_rng(11)
-    mk = Markers(labels, z["markers_clean"] + rng.normal(0.0, 0.0005, z["markers_clean"].shape), 100.0)
+    mk = _noisy_markers(z, 11)
     _, jc = _angles_from_markers(mk)
     J = jc.poses.joint_centres
     for S, sg, lat in (("L", "_l", 1.0), ("R", "_r", -1.0)):
@@ -385,14 +381,9 @@ def test_carried_frame_ignores_a_landmark_the_tracking_dropped(lab):
     assert sp.dropped["trunk"][jump, list(sp.references["trunk"]).index("CLAV")].all()
     assert _angle_errors(jc.poses.rotation["trunk"], R_true).max() < 1e-9
     # the frame the landmarks give, and the carried one without the tracking's drops
-    from gaitlab.joints import _unit
-    top, bottom = 0.5 * (mk["C7"] + mk["CLAV"]), 0.5 * (mk["T10"] + mk["STRN"])
-    ez = _unit(top - bottom)
-    y = mk["LSHO"] - mk["RSHO"]
-    ey = _unit(y - np.einsum("ni,ni->n", y, ez)[:, None] * ez)
-    landmark = np.stack([np.cross(ey, ez), ey, ez], axis=2)
+    landmark = _landmark_frames(mk)["trunk"]
     undropped = dc_replace(sp, dropped={})
-    R_all, _ = cluster_carried(undropped, "trunk", landmark, bottom,
+    R_all, _ = cluster_carried(undropped, "trunk", landmark, 0.5 * (mk["T10"] + mk["STRN"]),
                                landmarks=("C7", "CLAV", "T10", "STRN", "LSHO", "RSHO"))
     rest = np.ones(len(pos), bool)
     rest[jump] = False
