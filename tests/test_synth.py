@@ -464,7 +464,10 @@ def test_walker_frontal_and_transverse_wbam_like_a_persons(wbam_person_and_walke
     "and by 20 % it has lost two thirds of it (the subject's still −0.070): the walker's swing "
     "ankle accelerates forward at 40 m/s² at toe off (the subject's at 14–17; their MTP joints "
     "alike, 37 and 34–35) and its forward speed peaks at 30 % of the swing (people's at ~65 %); "
-    "at that moment H is −0.083 (the subject's −0.015)"))
+    "at that moment H is −0.083 (the subject's −0.015). Each leg alone carries 1.5× the subject's "
+    "(0.192 against 0.125–0.131); with branch s27-swing's minimum-effort swing each leg's range is "
+    "the subject's (0.130) and the total is still 2.1×: there the two legs cancel less, the leading "
+    "one after heel strike (0.023–0.042 against 0.006–0.024) and the trailing one in pre-swing"))
 def test_walker_sagittal_wbam_like_a_persons(wbam_person_and_walker):
     """As the test above, for the sagittal range."""
     r = wbam_person_and_walker
@@ -496,7 +499,10 @@ def _truth_moment_cycles(z, meta, joint: str, side: str, percent: np.ndarray) ->
     "reaches 2.5 (people 1.0–1.5). Stop 19: at 8–12 % of the cycle the leading foot's COP is "
     "0.17–0.20 m ahead of the hip with no braking force (people's braking peaks, ~−0.2 BW, at "
     "10–15 %); a people-like COP progression brought the ankle band to 0.98 but the hip stayed "
-    "at 0.35; the walker of branch proto/walker-people-swing reaches 0.35 / 0.78 / 0.82"))
+    "at 0.35; the walker of branch proto/walker-people-swing reaches 0.35 / 0.78 / 0.82. Branch "
+    "s27-swing passes (0.86 / 0.94 / 0.80) with a minimum-effort swing, double-support forces "
+    "pointed at one point above the COM and a slower roll-off, and breaks five other tests "
+    "(prototypes/s27_swing/README.md there)"))
 def test_walker_moments_look_like_walking(overground, schwartz_free):
     """The walker's exact sagittal hip, knee and ankle moments, mean over its cycles per side,
     lie within the Schwartz et al. (2008) free-speed band (real, ``data/norms``) widened by
