@@ -219,10 +219,11 @@ def pig_lower_body(markers, *, leg_length: dict | float | None = None, knee_widt
 
 
 def _centre(poses, prox: str, dist: str, joint: str, calibration, fallback, methods, residual,
-            fallback_method: str):
+            fallback_method: str, max_offset: float | None = None):
     """A joint centre's trajectory (n, 3): the session's functional centre (fixed in the distal
-    cluster frame of the static), else SCoRE over this trial when well conditioned, else
-    ``fallback()``; records the method and the SCoRE residual."""
+    cluster frame of the static), else SCoRE over this trial when well conditioned and, if
+    ``max_offset`` (m) is given, no farther than that from ``fallback()`` (median over the
+    frames), else ``fallback()``; records the method and the SCoRE residual."""
     from .joints import score
     a, b = poses.segments.index(prox), poses.segments.index(dist)
     fun = calibration.centres.get(joint) if calibration is not None else None
@@ -230,11 +231,19 @@ def _centre(poses, prox: str, dist: str, joint: str, calibration, fallback, meth
         methods[joint], residual[joint] = "score_functional", calibration.residual[joint]
         return np.einsum("nij,j->ni", poses.rotation[:, b], fun[1]) + poses.origin[:, b]
     c = score(poses.rotation[:, a], poses.origin[:, a], poses.rotation[:, b], poses.origin[:, b])
-    if c.conditioning >= SCORE_MIN_CONDITIONING:
+    if c.conditioning < SCORE_MIN_CONDITIONING:
+        methods[joint] = fallback_method
+        return fallback()
+    if max_offset is None:
         methods[joint], residual[joint] = "score", c.residual
         return c.trajectory
-    methods[joint] = fallback_method
-    return fallback()
+    reg = fallback()
+    off = float(np.nanmedian(np.linalg.norm(c.trajectory - reg, axis=1)))
+    if off > max_offset:
+        methods[joint] = f"{fallback_method} (SCoRE over the trial {off * 1e3:.0f} mm from it)"
+        return reg
+    methods[joint], residual[joint] = "score", c.residual
+    return c.trajectory
 
 
 def _frame(proximal: np.ndarray, distal: np.ndarray, y_direction: np.ndarray) -> np.ndarray:
@@ -337,6 +346,17 @@ SHOULDER_BELOW_ACROMION = 0.035
 #: SCoRE is used where the smallest/largest singular value ratio of its system reaches this
 #: (walking ≈ 0.03, a functional hip trial ≈ 0.07, standing still ≈ 1e-16)
 SCORE_MIN_CONDITIONING = 0.005
+#: a hip centre by SCoRE over the trial itself (no functional calibration) farther than this (m,
+#: median over the frames) from the Harrington et al. (2007) regression is not used; the
+#: regression is. Walking moves the hip mostly in flexion, which leaves the centre poorly fixed
+#: along the flexion axis, and there soft-tissue artefact moves it: on c3d.org's Qualisys walk
+#: SCoRE (conditioning 0.046, residual 5 mm) put the hip centres 56–59 mm from the regression's,
+#: 45–48 mm of it lateral: ±0.132–0.135 m from the pelvis's midline, outside its ASIS markers
+#: (±0.120 m). The regression's own errors are 1–2 cm (Harrington et al. 2007; Davis-type
+#: regressions up to ~3 cm), so a SCoRE centre 3 cm from it is a failed functional fit. The
+#: synthetic walker's (no soft tissue; walk01–03 of the seed-1 session, 0.5 mm marker noise) are
+#: 4.5–5.1 mm from it and keep SCoRE
+HJC_SCORE_MAX_OFFSET = 0.03
 
 
 def cluster_shape(markers, labels) -> np.ndarray:
@@ -387,7 +407,7 @@ def cluster_lower_body(markers, poses=None, calibration: "SessionCalibration | N
             return harrington_hjc(mk["LASI"], mk["RASI"], mk["LPSI"], mk["RPSI"], leg_length=ll)[side]
 
         hjc = _centre(poses, "pelvis", "thigh" + sg, "hip" + sg, calibration, regression, methods,
-                      residual, "harrington")
+                      residual, "harrington", max_offset=HJC_SCORE_MAX_OFFSET)
         kjc = 0.5 * (mk[f"{S}KNE"] + mk[f"{S}KNM"])
         ajc = 0.5 * (mk[f"{S}ANK"] + mk[f"{S}ANM"])
         jc.update({"hip" + sg: hjc, "knee" + sg: kjc, "ankle" + sg: ajc})

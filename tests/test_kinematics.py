@@ -152,6 +152,31 @@ def test_plugin_gait_angles_from_the_pipeline(data, tmp_path):
             assert r >= 0.9, (joint, side, r)
 
 
+@pytest.mark.shared_data
+def test_walking_hip_centres_lie_medial_of_the_asis(data):
+    """c3d.org's Qualisys walk (IOR markers, no functional trial): the hip centres lie medial of
+    their ASIS markers, as a hip does (Bell et al. 1990: by ~14 % of the ASIS width, 34 mm on
+    this 241 mm pelvis), at least 15 mm in the pelvis frame. SCoRE over the walk, well
+    conditioned (0.046) but driven along the poorly fixed flexion axis by soft-tissue artefact,
+    puts them 12–15 mm lateral of the ASIS. The model takes the Harrington regression instead
+    (:data:`gaitlab.body.HJC_SCORE_MAX_OFFSET`) and says so in its methods; the synthetic walk,
+    whose SCoRE is exact, keeps SCoRE (``test_noise_free_angles_equal_truth``)."""
+    import gaitlab
+    t = gaitlab.read_trial(data / "c3d" / "other" / "Qualisys.c3d")
+    fm = filtered_markers(t)
+    jc = joint_centres(t, fm, segment_poses(t, fm))
+    P = jc.poses
+    R, o = P.rotation["pelvis"], P.origin["pelvis"]
+
+    def lateral(x):                       # median |y| in the pelvis frame (m)
+        return float(np.nanmedian(np.abs(np.einsum("nji,nj->ni", R, x - o)[:, 1])))
+    for sg, S in (("_l", "L"), ("_r", "R")):
+        hip, asis = lateral(P.joint_centres["hip" + sg]), lateral(fm.markers[f"{S}_IAS"])
+        print(f"hip{sg}: {1e3 * hip:.0f} mm from the midline, ASIS {1e3 * asis:.0f} mm;", P.methods["hip" + sg])
+        assert asis - hip >= 0.015
+        assert P.methods["hip" + sg].startswith("harrington (SCoRE over the trial")
+
+
 def test_session_calibration_from_static_and_functional_trials(lab, tmp_path):
     """The pipeline calibrates once per session: cluster references from the static trial and
     hip and shoulder centres from the functional trials (SCoRE, residual < 2 mm at 0.5 mm

@@ -440,39 +440,58 @@ def wbam_person_and_walker(qualisys_body):
     return out
 
 
+def _walker_over_person(r: dict, plane: int) -> np.ndarray:
+    """The walker's WBAM range in ``plane`` (0 frontal, 1 sagittal, 2 transverse) over each of the
+    person's two (one a side), printed."""
+    ratio = r["walker"][plane] / r["person"][:, plane]
+    print(("frontal", "sagittal", "transverse")[plane], "walker / person", np.round(ratio, 2), r["walker_parts"])
+    return ratio
+
+
 @pytest.mark.shared_data
-def test_walker_frontal_and_transverse_wbam_like_a_persons(wbam_person_and_walker):
-    """The walker's frontal and transverse WBAM ranges within a factor of 1.5 of a person's:
-    the subject of c3d.org's Qualisys sample (measured 0.054 frontal, 0.022–0.025 transverse,
-    M·V·h_COM), the walker at that subject's 1.45 m/s and 125 steps/min, scaled to the subject's
-    COM height (1.60 m tall; measured 0.056 and 0.030: 1.04 and 1.20–1.37 of the subject's). The factor allows for one subject and one
-    stride a side, measured through the pipeline's own model, against one walker's style; it
-    separates a person's size from what the walker had before its trunk and head moved as that
-    subject's did (frontal about 0.6 of the subject's, transverse 1.6–1.9 of it)."""
-    r = wbam_person_and_walker
-    for k, plane in ((0, "frontal"), (2, "transverse")):
-        ratio = r["walker"][k] / r["person"][:, k]
-        print(plane, "walker / person", np.round(ratio, 2))
-        assert ((ratio > 1 / 1.5) & (ratio < 1.5)).all(), (plane, ratio)
+def test_walker_frontal_wbam_like_a_persons(wbam_person_and_walker):
+    """The walker's frontal WBAM range within a factor of 1.5 of a person's: the subject of
+    c3d.org's Qualisys sample (measured 0.055 M·V·h_COM both sides), the walker at that subject's
+    1.45 m/s and 125 steps/min, scaled to the subject's COM height (1.60 m tall; measured 0.056,
+    1.01–1.02 of the subject's). The factor allows for one subject and one stride a side,
+    measured through the pipeline's own model, against one walker's style; it separates a
+    person's size from what the walker had before its trunk and head moved as that subject's did
+    (about 0.6 of the subject's)."""
+    ratio = _walker_over_person(wbam_person_and_walker, 0)
+    assert ((ratio > 1 / 1.5) & (ratio < 1.5)).all(), ratio
 
 
 @pytest.mark.shared_data
 @pytest.mark.xfail(strict=True, reason=(
-    "the walker's sagittal WBAM range is 2.9× the subject's (0.151 against 0.052 of M·V·h_COM): "
+    "the walker's transverse WBAM range is 1.52–1.67× the subject's (0.030 against 0.018–0.020 of "
+    "M·V·h_COM; the test above's conditions): each of its legs carries 1.4× the subject's "
+    "transverse momentum (0.033 against 0.022–0.023). It was inside (1.20–1.37) until the "
+    "subject's hip centres came from the Harrington regression (gaitlab.body.HJC_SCORE_MAX_OFFSET): "
+    "SCoRE over the walk had put them 46 mm too lateral, outside the ASIS, which made the "
+    "subject's transverse range 0.022–0.025. Branch s27-swing's minimum-effort swing makes each "
+    "leg's transverse momentum the subject's (0.020) but the total 0.60–0.66× (swing alone) or "
+    "0.40–0.44× (its whole package) of the subject's: the legs and arms cancel more"))
+def test_walker_transverse_wbam_like_a_persons(wbam_person_and_walker):
+    """As the test above, for the transverse range."""
+    ratio = _walker_over_person(wbam_person_and_walker, 2)
+    assert ((ratio > 1 / 1.5) & (ratio < 1.5)).all(), ratio
+
+
+@pytest.mark.shared_data
+@pytest.mark.xfail(strict=True, reason=(
+    "the walker's sagittal WBAM range is 3.1× the subject's (0.151 against 0.050 of M·V·h_COM): "
     "its two legs' momenta do not cancel as a person's do. 10 % of the cycle after its toe off "
     "the walker's swing leg carries 1.75× the subject's sagittal momentum (−0.126 against −0.072) "
     "and by 20 % it has lost two thirds of it (the subject's still −0.070): the walker's swing "
     "ankle accelerates forward at 40 m/s² at toe off (the subject's at 14–17; their MTP joints "
     "alike, 37 and 34–35) and its forward speed peaks at 30 % of the swing (people's at ~65 %); "
     "at that moment H is −0.083 (the subject's −0.015). Each leg alone carries 1.5× the subject's "
-    "(0.192 against 0.125–0.131); with branch s27-swing's minimum-effort swing each leg's range is "
-    "the subject's (0.130) and the total is still 2.1×: there the two legs cancel less, the leading "
+    "(0.192 against 0.124–0.130); with branch s27-swing's minimum-effort swing each leg's range is "
+    "the subject's (0.130) and the total is still 2.2×: there the two legs cancel less, the leading "
     "one after heel strike (0.023–0.042 against 0.006–0.024) and the trailing one in pre-swing"))
 def test_walker_sagittal_wbam_like_a_persons(wbam_person_and_walker):
-    """As the test above, for the sagittal range."""
-    r = wbam_person_and_walker
-    ratio = r["walker"][1] / r["person"][:, 1]
-    print("sagittal walker / person", np.round(ratio, 2), r["walker_parts"])
+    """As the frontal test, for the sagittal range."""
+    ratio = _walker_over_person(wbam_person_and_walker, 1)
     assert ((ratio > 1 / 1.5) & (ratio < 1.5)).all(), ratio
 
 
