@@ -240,7 +240,7 @@ def _centre(poses, prox: str, dist: str, joint: str, calibration, fallback, meth
     reg = fallback()
     off = float(np.nanmedian(np.linalg.norm(c.trajectory - reg, axis=1)))
     if off > max_offset:
-        methods[joint] = f"{fallback_method} (SCoRE over the trial {off * 1e3:.0f} mm from it)"
+        methods[joint] = f"{fallback_method} (SCoRE {off * 1e3:.0f} mm off)"
         return reg
     methods[joint], residual[joint] = "score", c.residual
     return c.trajectory

@@ -174,7 +174,7 @@ def test_walking_hip_centres_lie_medial_of_the_asis(data):
         hip, asis = lateral(P.joint_centres["hip" + sg]), lateral(fm.markers[f"{S}_IAS"])
         print(f"hip{sg}: {1e3 * hip:.0f} mm from the midline, ASIS {1e3 * asis:.0f} mm;", P.methods["hip" + sg])
         assert asis - hip >= 0.015
-        assert P.methods["hip" + sg].startswith("harrington (SCoRE over the trial")
+        assert P.methods["hip" + sg].startswith("harrington (SCoRE ")
 
 
 def test_session_calibration_from_static_and_functional_trials(lab, tmp_path):

@@ -191,3 +191,27 @@ def test_cycles_reader_names_the_file_and_what_is_wrong(tmp_path):
     with pytest.raises(ValueError, match=r"cycles\.csv: the curve of trial 'walk01', side 'left', cycle 1, "
                                          r"variable 'knee_angle_sagittal' has a percent or value that is not"):
         _read_cycles(p)
+
+
+@pytest.mark.shared_data
+def test_report_says_how_uncalibrated_joint_centres_were_found(results, data, tmp_path):
+    """The synthetic session's centres all come from its functional trials (the calibration
+    table lists them), so it has no per-trial table; c3d.org's Qualisys walk, with no
+    functional trial, lists its hips as the Harrington regression with how far SCoRE over the
+    walk was from it, and its shoulders as SCoRE, in the HTML and the PDF."""
+    from pypdf import PdfReader
+    caption = "How each trial&#x27;s hip and shoulder centres were found"
+    _, session_out = results
+    assert main(["report", str(session_out)]) == 0
+    assert caption not in (session_out / "report.html").read_text(encoding="utf-8")
+    [r] = run(data / "c3d" / "other" / "Qualisys.c3d", tmp_path / "out")
+    assert main(["report", str(r.out)]) == 0
+    html = (r.out / "report.html").read_text(encoding="utf-8")
+    assert caption in html
+    row = re.search(r"<tr><td>Qualisys</td>(.*?)</tr>", html[html.index("hip left"):]).group(1)
+    cells = re.findall(r"<td[^>]*>(.*?)</td>", row)
+    print(cells)
+    assert [c.split(" (")[0] for c in cells] == ["harrington", "harrington", "score", "score"]
+    assert all(re.fullmatch(r"harrington \(SCoRE \d+ mm off\)", c) for c in cells[:2])
+    text = "\n".join(p.extract_text() for p in PdfReader(r.out / "report.pdf").pages)
+    assert "harrington (SCoRE" in text

@@ -542,6 +542,18 @@ def build_report(session_out: str | os.PathLike, *, norms: str | os.PathLike | N
         rep.add_table(Q, ["joint", "method / trial", "residual (mm)"],
                       [[j, c.get("trial") or "", 1e3 * c["residual_m"] if c.get("residual_m") is not None else float("nan")]
                        for j, c in cal["centres"].items()], caption="Functional joint centres of the session calibration.")
+    centres = ("hip_l", "hip_r", "shoulder_l", "shoulder_r")
+    how = [[t["name"]] + [((t["info"].get("joint_centres") or {}).get("methods") or {}).get(j, "") for j in centres]
+           for t in manifest["trials"]]
+    how = [r for r in how if any(m and m != "score_functional" for m in r[1:])]
+    if how:
+        rep.add_table(Q, ["trial", "hip left", "hip right", "shoulder left", "shoulder right"], how,
+                      caption="How each trial's hip and shoulder centres were found where not from the "
+                              "session calibration: score = SCoRE over the trial's own motion; harrington, "
+                              "davis_regression = pelvis regressions; acromion_offset = 35 mm below the "
+                              "acromion marker; harrington (SCoRE 56 mm off): SCoRE over the trial was that far "
+                              "from the regression, more than the 30 mm allowed (walking fixes a hip poorly "
+                              "along its flexion axis), and was not used.")
     if cal.get("film_to_foot"):
         rep.add_table(Q, ["film", "residual (mm)", "angle (deg)"],
                       [[s, 1e3 * f["residual_m"], f["angle_deg"]] for s, f in cal["film_to_foot"].items()],
