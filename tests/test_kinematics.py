@@ -153,18 +153,45 @@ def test_plugin_gait_angles_from_the_pipeline(data, tmp_path):
 
 
 @pytest.mark.shared_data
-def test_walking_hip_centres_lie_medial_of_the_asis(data):
+def test_walking_hip_centres_lie_medial_of_the_asis(data, monkeypatch):
     """c3d.org's Qualisys walk (IOR markers, no functional trial): the hip centres lie medial of
     their ASIS markers, as a hip does (Bell et al. 1990: by ~14 % of the ASIS width, 34 mm on
     this 241 mm pelvis), at least 15 mm in the pelvis frame. SCoRE over the walk, well
     conditioned (0.046) but driven along the poorly fixed flexion axis by soft-tissue artefact,
     puts them 12–15 mm lateral of the ASIS. The model takes the Harrington regression instead
     (:data:`gaitlab.body.HJC_SCORE_MAX_OFFSET`) and says so in its methods; the synthetic walk,
-    whose SCoRE is exact, keeps SCoRE (``test_noise_free_angles_equal_truth``)."""
+    whose SCoRE is exact, keeps SCoRE (``test_noise_free_angles_equal_truth``). Two physics
+    identities agree that the regression's hips are the better ones: the momentum balance of
+    the whole body against the plates, and the top-down against the bottom-up hip moments, are
+    both closer with them than with SCoRE's (measured 0.335 against 0.355 N·m/kg RMS; 0.330 and
+    0.349 against 0.359 and 0.389)."""
     import gaitlab
+    import gaitlab.body
+    from gaitlab.balance import balance_metrics
+    from gaitlab.dynamics import joint_loads
+    from gaitlab.events import gait_events
+    from gaitlab.forceplates import wrenches
     t = gaitlab.read_trial(data / "c3d" / "other" / "Qualisys.c3d")
     fm = filtered_markers(t)
+    w = wrenches(t, fm)
+    g = gait_events(t, fm, w)
+
+    def residuals(jc):
+        jl = joint_loads(t, fm, jc, w, g)
+        rows = {(r.get("side", ""), r["metric"]): r["value"] for r in jl.metrics()}
+        rows.update({(r.get("side", ""), r["metric"]): r["value"]
+                     for r in balance_metrics(t, fm, w, g, jl).metrics()})
+        return np.array([rows[("", "momentum_balance_rms")], rows[("left", "hip_moment_residual_rms")],
+                         rows[("right", "hip_moment_residual_rms")]])
     jc = joint_centres(t, fm, segment_poses(t, fm))
+    with monkeypatch.context() as m:
+        m.setattr(gaitlab.body, "HJC_SCORE_MAX_OFFSET", np.inf)       # SCoRE over the walk, kept
+        jc_score = joint_centres(t, fm, segment_poses(t, fm))
+    assert jc_score.poses.methods["hip_l"] == "score"
+    ours, theirs = residuals(jc), residuals(jc_score)
+    print("momentum balance, hip residual left, right (N·m/kg RMS): regression", np.round(ours, 3),
+          "SCoRE", np.round(theirs, 3))
+    assert (ours < theirs).all()
     P = jc.poses
     R, o = P.rotation["pelvis"], P.origin["pelvis"]
 
