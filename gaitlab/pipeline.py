@@ -387,6 +387,8 @@ def _run_trial(spec, session: Session, pipe: Pipeline, subject_id: str, calibrat
                 out.timeseries.update(res.timeseries())
             if hasattr(res, "info"):
                 out.info[s] = res.info()
+            if hasattr(res, "stage_problems"):         # findings a stage makes about the trial
+                out.problems += [p.as_dict() for p in res.stage_problems()]
     except GaitlabError as exc:
         out.status, out.error = "failed", str(exc)
         out.metrics, out.cycles = [], []

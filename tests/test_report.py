@@ -198,13 +198,23 @@ def test_report_says_how_uncalibrated_joint_centres_were_found(results, data, tm
     """The synthetic session's centres all come from its functional trials (the calibration
     table lists them), so it has no per-trial table; c3d.org's Qualisys walk, with no
     functional trial, lists its hips as the Harrington regression with how far SCoRE over the
-    walk was from it, and its shoulders as SCoRE, in the HTML and the PDF."""
+    walk was from it, and its shoulders as SCoRE, in the HTML and the PDF; its record carries a
+    warning per rejected hip (which the report's quality table lists)."""
     from pypdf import PdfReader
     caption = "How each trial&#x27;s hip and shoulder centres were found"
     _, session_out = results
     assert main(["report", str(session_out)]) == 0
     assert caption not in (session_out / "report.html").read_text(encoding="utf-8")
     [r] = run(data / "c3d" / "other" / "Qualisys.c3d", tmp_path / "out")
+    import json
+    [t] = json.loads((r.out / "manifest.json").read_text())["trials"]
+    rejected = [p for p in t["problems"] if p["code"] == "hip_centre_score_rejected"]
+    assert [p["message"].split(":")[0] for p in rejected] == ["hip_l", "hip_r"]
+    assert [p["severity"] for p in rejected] == ["warning", "warning"]
+    methods = t["info"]["joint_centres"]["methods"]
+    for p in rejected:         # the same distance as the method says
+        mm = re.search(r"lies (\d+) mm from", p["message"]).group(1)
+        assert methods[p["message"].split(":")[0]] == f"harrington (SCoRE {mm} mm off)"
     assert main(["report", str(r.out)]) == 0
     html = (r.out / "report.html").read_text(encoding="utf-8")
     assert caption in html
