@@ -370,6 +370,43 @@ def test_qualisys_events_and_axes(data):
 
 
 @pytest.mark.shared_data
+def test_plate_origin_convention_by_the_momentum_balance(data, monkeypatch):
+    """c3d.org's Qualisys walk stores its plates' FORCE_PLATFORM:ORIGIN with z > 0 (34 and 36
+    mm), which the reader negates (:func:`gaitlab.io.c3d.transducer_origin`, as ezc3d and
+    Visual3D do). A physics identity decides between the two readings: the whole body's
+    momentum balance against the plates, and the top-down against the bottom-up hip moments,
+    are all closer with the negation than with the vector as stored (measured 0.335 against
+    0.377 N·m/kg RMS; hips 0.330/0.349 against 0.370/0.390)."""
+    import gaitlab.io.c3d as c3d
+    from gaitlab.balance import balance_metrics
+    from gaitlab.dynamics import joint_loads
+    from gaitlab.events import gait_events
+    from gaitlab.forceplates import wrenches
+    from gaitlab.joints import joint_centres
+    from gaitlab.signal import filtered_markers
+    from gaitlab.tracking import segment_poses
+
+    def residuals():
+        t = read_trial(data / "c3d" / "other" / "Qualisys.c3d")
+        fm = filtered_markers(t)
+        w = wrenches(t, fm)
+        g = gait_events(t, fm, w)
+        jl = joint_loads(t, fm, joint_centres(t, fm, segment_poses(t, fm)), w, g)
+        rows = {(r.get("side", ""), r["metric"]): r["value"] for r in jl.metrics()}
+        rows.update({(r.get("side", ""), r["metric"]): r["value"] for r in balance_metrics(t, fm, w, g, jl).metrics()})
+        return t, np.array([rows[("", "momentum_balance_rms")], rows[("left", "hip_moment_residual_rms")],
+                            rows[("right", "hip_moment_residual_rms")]])
+    t, negated = residuals()
+    assert [p.code for p in t.problems].count("origin_z_positive") == 2
+    with monkeypatch.context() as m:
+        m.setattr(c3d, "transducer_origin", lambda origin, plate_type: (origin, False))
+        _, stored = residuals()
+    print("momentum balance, hip residual left, right (N·m/kg RMS): negated", np.round(negated, 3),
+          "as stored", np.round(stored, 3))
+    assert (negated < stored).all()
+
+
+@pytest.mark.shared_data
 def test_every_file_inspects_without_crashing(data):
     files = sorted((data / "c3d").rglob("*.[cC]3[dD]"))
     assert len(files) >= 14

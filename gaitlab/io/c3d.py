@@ -255,6 +255,18 @@ def _declared_moment_unit(units_: list[str], point_unit: str, plate: int,
             continue
 
 
+def transducer_origin(origin: np.ndarray, plate_type: int) -> tuple[np.ndarray, bool]:
+    """The transducer origin → surface centre vector (m, plate frame) from a plate's stored
+    FORCE_PLATFORM:ORIGIN ``origin`` (m), and whether it was negated. For a type 2–4 plate a
+    positive z means the file holds the surface-centre → transducer vector (the manufacturer's
+    sheet); the vector wanted is its negation, all three components, as ezc3d and Visual3D read
+    it. The momentum balance of c3d.org's Qualisys walk, whose plates store z > 0, agrees
+    (``tests/test_c3d.py``): 0.335 N·m/kg RMS negated, 0.377 as stored."""
+    if plate_type in (2, 3, 4) and origin[2] > 0:
+        return -origin, True
+    return origin, False
+
+
 def _read_plates(c, analogs: Analogs | None, *, point_scale: float, point_unit: str,
                  point_rate: float, threshold: float, zero_baseline: bool,
                  problems: list[Problem]):
@@ -315,17 +327,14 @@ def _read_plates(c, analogs: Analogs | None, *, point_scale: float, point_unit: 
             problems.append(Problem("plate_parameters", "error",
                                     f"plate {p}: FORCE_PLATFORM:CORNERS do not span a surface"))
             continue
-        origin = origins[:, i] * point_scale if origins.ndim == 2 and origins.shape[1] > i else np.zeros(3)
-        if ptype in (2, 3, 4) and origin[2] > 0:
-            # A positive z means the file holds the surface-centre → transducer vector (the
-            # manufacturer's sheet); the transducer → centre vector is its negation, all three
-            # components (as ezc3d and Visual3D read it).
+        stored = origins[:, i] * point_scale if origins.ndim == 2 and origins.shape[1] > i else np.zeros(3)
+        origin, negated = transducer_origin(stored, ptype)
+        if negated:
             problems.append(Problem(
                 "origin_z_positive", "warning",
-                f"plate {p}: FORCE_PLATFORM:ORIGIN is ({', '.join(f'{v * 1e3:.1f}' for v in origin)}) mm "
+                f"plate {p}: FORCE_PLATFORM:ORIGIN is ({', '.join(f'{v * 1e3:.1f}' for v in stored)}) mm "
                 f"with z > 0, but the transducer lies below the surface: the vector was negated "
                 f"(as ezc3d and Visual3D do)"))
-            origin = -origin
 
         ch = analogs.values[:, idx].copy()
         z0, z1 = zero
