@@ -204,6 +204,48 @@ def test_walking_hip_centres_lie_medial_of_the_asis(data, monkeypatch):
         assert P.methods["hip" + sg].startswith("harrington (SCoRE ")
 
 
+def test_walking_score_under_soft_tissue_falls_back_to_the_regression(tmp_path):
+    """The synthetic lab with soft-tissue artefact (``LabConfig.soft_tissue`` = 0.02 m/rad: each
+    thigh cluster marker moves ~2 cm with the hip's and knee's flexion) reproduces what the
+    Qualisys walk showed. SCoRE over a walk with no functional trial puts the hips far from the
+    walker's true centres at residuals of 5–12 mm, and the model takes the Harrington regression
+    (5 mm from the truth on this walker) wherever SCoRE lies more than 30 mm from it. Over seeds
+    1–8 (16 hips) SCoRE was 16–69 mm off (mean 40), the model 5–29 mm (mean 11): 11 hips fell
+    back, and the 5 that kept SCoRE were 16–29 mm off. Here (seed 5, the module's): the left hip
+    keeps SCoRE (28 mm off), the right one falls back (SCoRE 46 mm off, the model 5 mm). The
+    model is never farther from the truth than SCoRE is, and never more than 30 mm plus the
+    regression's own error; with no soft tissue SCoRE is exact and kept
+    (``test_noise_free_angles_equal_truth``)."""
+    import gaitlab
+    from gaitlab.joints import score
+    folder = write_session(tmp_path / "sta", seed=5, lab=LabConfig(n_walks=1, soft_tissue=0.02),
+                           special_trials=False)
+    z = _truth(folder, "walk01")
+    assert np.abs(z["marker_soft_tissue"]).max() > 0.01
+    t = gaitlab.read_trial(folder / "walk01.c3d")
+    fm = filtered_markers(t)
+    poses = segment_poses(t, fm)
+    jc = joint_centres(t, fm, poses)
+
+    def error(x, seg):                   # median distance (m) from the true hip centre
+        return float(np.median(np.linalg.norm(x - z["origin"][:, SEGMENTS.index(seg)], axis=1)))
+    fell_back = []
+    for sg in ("_l", "_r"):
+        a, b = poses.segments.index("pelvis"), poses.segments.index("thigh" + sg)
+        c = score(poses.rotation[:, a], poses.origin[:, a], poses.rotation[:, b], poses.origin[:, b])
+        e_score, e_model = error(c.trajectory, "thigh" + sg), error(jc.poses.joint_centres["hip" + sg], "thigh" + sg)
+        method = jc.poses.methods["hip" + sg]
+        print(f"hip{sg}: SCoRE over the walk {1e3 * e_score:.0f} mm from the truth (residual "
+              f"{1e3 * c.residual:.1f} mm); the model's {1e3 * e_model:.0f} mm;", method)
+        assert e_model <= e_score + 1e-9 and e_model < 0.035
+        if method.startswith("harrington (SCoRE "):
+            fell_back.append(sg)
+            assert e_score > 0.04 and e_model < 0.01
+        else:
+            assert method == "score"
+    assert fell_back == ["_r"]
+
+
 def test_session_calibration_from_static_and_functional_trials(lab, tmp_path):
     """The pipeline calibrates once per session: cluster references from the static trial and
     hip and shoulder centres from the functional trials (SCoRE, residual < 2 mm at 0.5 mm

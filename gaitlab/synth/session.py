@@ -50,6 +50,11 @@ class LabConfig:
     gap_length: float = 0.12              # s
     dropped_frames: int = 0               # whole frames lost per walking trial
     plate_noise: float = 0.5              # N (moments: ×30 N·mm)
+    #: soft-tissue artefact (m per rad; 0: none): each thigh and shank cluster marker moves on
+    #: its segment by this much per radian of its two joints' flexion away from their trial means,
+    #: along two directions of its own (drawn once per trial). At 0.02 a thigh marker moves ~16 mm
+    #: over a walk's hip flexion and ~20 mm over its knee flexion (thigh STA in walking: 1–3 cm)
+    soft_tissue: float = 0.0
     n_walks: int = 3
     walk_strides: int = 4
     film_gain: float = 0.85               # film's summed force / true vertical force
@@ -146,14 +151,50 @@ def _plates_from_feet(times_a, foot_force, foot_cop, foot_tz, layout, rng, lab: 
 
 # ------------------------------------------------------------------------------ markers
 
+#: the joints (proximal, distal segment) whose flexion moves a thigh or shank cluster marker
+#: under :attr:`LabConfig.soft_tissue`
+_SOFT_TISSUE_JOINTS = {"thigh": (("pelvis", "thigh"), ("thigh", "shank")),
+                       "shank": (("thigh", "shank"), ("shank", "foot"))}
+
+
+def _soft_tissue(kin, mset, labels, rng, amplitude: float) -> np.ndarray:
+    """Soft-tissue displacement (n, m, 3) m, lab frame, of the thigh and shank cluster markers
+    (:attr:`LabConfig.soft_tissue`): per marker, ``amplitude`` × the deviation of each of its
+    segment's two joints' flexion (rad) from its mean, along a unit direction of its own (in the
+    segment frame, drawn from ``rng``)."""
+    n = kin.R["pelvis"].shape[0]
+    out = np.zeros((n, len(labels), 3))
+
+    def flexion(prox, dist):               # rotation of dist relative to prox about their y axes
+        rel = np.einsum("nji,njk->nik", kin.R[prox].v, kin.R[dist].v)
+        phi = np.arctan2(rel[:, 0, 2], rel[:, 2, 2])
+        return phi - phi.mean()
+    for j, label in enumerate(labels):
+        seg = mset[label][0]
+        base, sg = seg.rsplit("_", 1) if seg.endswith(("_l", "_r")) else (seg, "")
+        if base not in _SOFT_TISSUE_JOINTS or label[1:3] not in ("TH", "SK"):
+            continue
+        name = lambda s: s if s == "pelvis" else f"{s}_{sg}"  # noqa: E731
+        local = np.zeros((n, 3))
+        for prox, dist in _SOFT_TISSUE_JOINTS[base]:
+            u = rng.normal(size=3)
+            local += amplitude * np.outer(flexion(name(prox), name(dist)), u / np.linalg.norm(u))
+        out[:, j] = np.einsum("nij,nj->ni", kin.R[seg].v, local)
+    return out
+
+
 def _markers(kin, mset, rng, lab: LabConfig, *, gaps: bool):
+    """Marker positions: ``clean`` (n, m, 3) m, where the segments carry them; the file's
+    ``noisy`` ones, with soft tissue (if the lab has it), noise, and gaps as NaN; the gap mask;
+    and the soft-tissue displacement (None without)."""
     labels = tuple(mset)
     n = kin.R["pelvis"].shape[0]
     clean = np.empty((n, len(labels), 3))
     for j, lab_ in enumerate(labels):
         seg, local = mset[lab_]
         clean[:, j] = kin.origin[seg].v + np.einsum("nij,j->ni", kin.R[seg].v, local)
-    noisy = clean + rng.normal(0, lab.marker_noise, clean.shape)
+    soft = _soft_tissue(kin, mset, labels, rng, lab.soft_tissue) if lab.soft_tissue else None
+    noisy = clean + (0.0 if soft is None else soft) + rng.normal(0, lab.marker_noise, clean.shape)
     gap_mask = np.zeros(clean.shape[:2], bool)
     if gaps and lab.gap_markers:
         # gaps in cluster markers only (one per chosen marker), so every segment keeps ≥ 3
@@ -165,7 +206,7 @@ def _markers(kin, mset, rng, lab: LabConfig, *, gaps: bool):
         if lab.dropped_frames:
             gap_mask[rng.choice(np.arange(5, n - 5), lab.dropped_frames, replace=False)] = True
     noisy[gap_mask] = np.nan
-    return labels, clean, noisy, gap_mask
+    return labels, clean, noisy, gap_mask, soft
 
 
 # ------------------------------------------------------------------------------ trials
@@ -540,7 +581,7 @@ def _write_session(folder, *, seed, treadmill, params, lab, subject_id, session_
 
     def write_trial(name, kind, kin, times, analog, plates, events, truth_arrays, films=None, gaps=False,
                     fixed=None):
-        labels, clean, noisy, gap_mask = _markers(kin, mset, rng, lab, gaps=gaps)
+        labels, clean, noisy, gap_mask, soft = _markers(kin, mset, rng, lab, gaps=gaps)
         if fixed:                      # markers fixed in the lab (the floor markers), with noise
             pts = np.array(list(fixed.values()))
             labels = labels + tuple(fixed)
@@ -565,6 +606,9 @@ def _write_session(folder, *, seed, treadmill, params, lab, subject_id, session_
         truth_arrays["markers_clean"] = clean
         truth_arrays["marker_labels"] = np.array(labels)
         truth_arrays["marker_gaps"] = gap_mask
+        if soft is not None:
+            truth_arrays["marker_soft_tissue"] = soft if not fixed else np.concatenate(
+                [soft, np.zeros((len(times), len(fixed), 3))], axis=1)
         # uncompressed: the truth's float64 arrays deflate by only ~30 %, and deflating them was
         # 2.3 s of CPU in the default session (45 MB of truth instead of 20)
         written.append(writer.submit(np.savez, tdir / f"{name}.npz", **truth_arrays))
