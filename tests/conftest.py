@@ -33,6 +33,26 @@ def truth_joint_moment(z, meta, joint: str, side: str):
                       z["R"][:, SEGMENTS.index(dist + sg)], joint=joint, side=side) / meta["subject"]["mass_kg"]
 
 
+def physics_residuals(trial, filtered, centres):
+    """Two physics identities of ``trial`` through the pipeline's kinetics with the joint centres
+    ``centres`` (a ``joint_centres`` result) and its ``filtered`` markers: the whole-body momentum
+    balance against the plates and the left and right top-down against bottom-up hip moments,
+    (3,) N·m/kg RMS. Lower is closer to physics."""
+    import numpy as np
+
+    from gaitlab.balance import balance_metrics
+    from gaitlab.dynamics import joint_loads
+    from gaitlab.events import gait_events
+    from gaitlab.forceplates import wrenches
+    w = wrenches(trial, filtered)
+    g = gait_events(trial, filtered, w)
+    jl = joint_loads(trial, filtered, centres, w, g)
+    rows = {(r.get("side", ""), r["metric"]): r["value"] for r in jl.metrics()}
+    rows.update({(r.get("side", ""), r["metric"]): r["value"] for r in balance_metrics(trial, filtered, w, g, jl).metrics()})
+    return np.array([rows[("", "momentum_balance_rms")], rows[("left", "hip_moment_residual_rms")],
+                     rows[("right", "hip_moment_residual_rms")]])
+
+
 @pytest.fixture(scope="session")
 def data() -> Path:
     p = shared_data()

@@ -7,6 +7,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
+from conftest import physics_residuals
 from gaitlab.errors import C3DError, InputError
 from gaitlab.forceplates import plate_axes
 from gaitlab.io.c3d import inspect_c3d, read_trial, write_c3d
@@ -378,10 +379,6 @@ def test_plate_origin_convention_by_the_momentum_balance(data, monkeypatch):
     are all closer with the negation than with the vector as stored (measured 0.335 against
     0.377 N·m/kg RMS; hips 0.330/0.349 against 0.370/0.390)."""
     import gaitlab.io.c3d as c3d
-    from gaitlab.balance import balance_metrics
-    from gaitlab.dynamics import joint_loads
-    from gaitlab.events import gait_events
-    from gaitlab.forceplates import wrenches
     from gaitlab.joints import joint_centres
     from gaitlab.signal import filtered_markers
     from gaitlab.tracking import segment_poses
@@ -389,13 +386,7 @@ def test_plate_origin_convention_by_the_momentum_balance(data, monkeypatch):
     def residuals():
         t = read_trial(data / "c3d" / "other" / "Qualisys.c3d")
         fm = filtered_markers(t)
-        w = wrenches(t, fm)
-        g = gait_events(t, fm, w)
-        jl = joint_loads(t, fm, joint_centres(t, fm, segment_poses(t, fm)), w, g)
-        rows = {(r.get("side", ""), r["metric"]): r["value"] for r in jl.metrics()}
-        rows.update({(r.get("side", ""), r["metric"]): r["value"] for r in balance_metrics(t, fm, w, g, jl).metrics()})
-        return t, np.array([rows[("", "momentum_balance_rms")], rows[("left", "hip_moment_residual_rms")],
-                            rows[("right", "hip_moment_residual_rms")]])
+        return t, physics_residuals(t, fm, joint_centres(t, fm, segment_poses(t, fm)))
     t, negated = residuals()
     assert [p.code for p in t.problems].count("origin_z_positive") == 2
     with monkeypatch.context() as m:

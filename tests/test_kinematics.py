@@ -8,6 +8,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
+from conftest import physics_residuals
 from gaitlab.joints import joint_angles, joint_angles_of, joint_centres
 from gaitlab.signal import filtered_markers
 from gaitlab.synth import LabConfig, write_session
@@ -167,28 +168,14 @@ def test_walking_hip_centres_lie_medial_of_the_asis(data, monkeypatch):
     0.349 against 0.359 and 0.389)."""
     import gaitlab
     import gaitlab.body
-    from gaitlab.balance import balance_metrics
-    from gaitlab.dynamics import joint_loads
-    from gaitlab.events import gait_events
-    from gaitlab.forceplates import wrenches
     t = gaitlab.read_trial(data / "c3d" / "other" / "Qualisys.c3d")
     fm = filtered_markers(t)
-    w = wrenches(t, fm)
-    g = gait_events(t, fm, w)
-
-    def residuals(jc):
-        jl = joint_loads(t, fm, jc, w, g)
-        rows = {(r.get("side", ""), r["metric"]): r["value"] for r in jl.metrics()}
-        rows.update({(r.get("side", ""), r["metric"]): r["value"]
-                     for r in balance_metrics(t, fm, w, g, jl).metrics()})
-        return np.array([rows[("", "momentum_balance_rms")], rows[("left", "hip_moment_residual_rms")],
-                         rows[("right", "hip_moment_residual_rms")]])
     jc = joint_centres(t, fm, segment_poses(t, fm))
     with monkeypatch.context() as m:
         m.setattr(gaitlab.body, "HJC_SCORE_MAX_OFFSET", np.inf)       # SCoRE over the walk, kept
         jc_score = joint_centres(t, fm, segment_poses(t, fm))
     assert jc_score.poses.methods["hip_l"] == "score"
-    ours, theirs = residuals(jc), residuals(jc_score)
+    ours, theirs = physics_residuals(t, fm, jc), physics_residuals(t, fm, jc_score)
     print("momentum balance, hip residual left, right (N·m/kg RMS): regression", np.round(ours, 3),
           "SCoRE", np.round(theirs, 3))
     assert (ours < theirs).all()
