@@ -488,7 +488,10 @@ def test_walker_transverse_wbam_like_a_persons(wbam_person_and_walker):
     "at that moment H is −0.083 (the subject's −0.015). Each leg alone carries 1.5× the subject's "
     "(0.192 against 0.124–0.130); with branch s27-swing's minimum-effort swing each leg's range is "
     "the subject's (0.130) and the total is still 2.2×: there the two legs cancel less, the leading "
-    "one after heel strike (0.023–0.042 against 0.006–0.024) and the trailing one in pre-swing"))
+    "one after heel strike (0.023–0.042 against 0.006–0.024) and the trailing one in pre-swing. "
+    "The walker's foot stops before it lands (rest to rest); landed moving, as the subject's heel "
+    "does (0.32–0.64 m/s, 8–15 mm in the next 100 ms), by a 5 cm rolling heel and a 0.5 cm slide, "
+    "the branch's total is 1.56×; with a 1.5 cm slide 1.04–1.09× (its README)"))
 def test_walker_sagittal_wbam_like_a_persons(wbam_person_and_walker):
     """As the frontal test, for the sagittal range."""
     ratio = _walker_over_person(wbam_person_and_walker, 1)
