@@ -240,10 +240,18 @@ def _centre(poses, prox: str, dist: str, joint: str, calibration, fallback, meth
     reg = fallback()
     off = float(np.nanmedian(np.linalg.norm(c.trajectory - reg, axis=1)))
     if off > max_offset:
-        methods[joint] = f"{fallback_method} (SCoRE {off * 1e3:.0f} mm off)"
+        methods[joint] = f"{fallback_method} (SCoRE {off * 1e3:.0f} mm off)"   # read back by score_rejected
         return reg
     methods[joint], residual[joint] = "score", c.residual
     return c.trajectory
+
+
+def score_rejected(method: str) -> tuple[str, int] | None:
+    """For a centre's method string as :func:`_centre` records a rejected SCoRE (``"harrington
+    (SCoRE 56 mm off)"``): the method used and how far (mm) SCoRE was from it; else None."""
+    import re
+    m = re.fullmatch(r"(\w+) \(SCoRE (\d+) mm off\)", method)
+    return (m.group(1), int(m.group(2))) if m else None
 
 
 def _frame(proximal: np.ndarray, distal: np.ndarray, y_direction: np.ndarray) -> np.ndarray:

@@ -266,16 +266,15 @@ class JointCentres:
     def stage_problems(self) -> list:
         """Findings for the trial's record (:class:`gaitlab.errors.Problem`): each hip centre for
         which SCoRE over the trial was rejected (:data:`gaitlab.body.HJC_SCORE_MAX_OFFSET`)."""
-        import re
-
-        from .body import HJC_SCORE_MAX_OFFSET
+        from .body import HJC_SCORE_MAX_OFFSET, score_rejected
         from .errors import Problem
         out = []
         for joint, method in self.poses.methods.items():
-            m = re.fullmatch(r"(\w+) \(SCoRE (\d+) mm off\)", method)
-            if m:
+            rejected = score_rejected(method)
+            if rejected:
+                used, mm = rejected
                 out.append(Problem("hip_centre_score_rejected", "warning",
-                                   f"{joint}: SCoRE over this trial lies {m.group(2)} mm from the {m.group(1)} "
+                                   f"{joint}: SCoRE over this trial lies {mm} mm from the {used} "
                                    f"regression, more than the {HJC_SCORE_MAX_OFFSET * 1e3:.0f} mm allowed (walking "
                                    "fixes a hip poorly along its flexion axis), so the regression is used; a "
                                    "functional hip trial in the session would give a functional centre"))

@@ -157,6 +157,12 @@ _SOFT_TISSUE_JOINTS = {"thigh": (("pelvis", "thigh"), ("thigh", "shank")),
                        "shank": (("thigh", "shank"), ("shank", "foot"))}
 
 
+def _on_soft_tissue(label: str) -> bool:
+    """A thigh or shank cluster marker (LTH1, RSK3, …): on skin, not on a bony landmark; the
+    markers that get gaps and soft-tissue artefact."""
+    return label[1:3] in ("TH", "SK")
+
+
 def _soft_tissue(kin, mset, labels, rng, amplitude: float) -> np.ndarray:
     """Soft-tissue displacement (n, m, 3) m, lab frame, of the thigh and shank cluster markers
     (:attr:`LabConfig.soft_tissue`): per marker, ``amplitude`` × the deviation of each of its
@@ -164,21 +170,24 @@ def _soft_tissue(kin, mset, labels, rng, amplitude: float) -> np.ndarray:
     segment frame, drawn from ``rng``)."""
     n = kin.R["pelvis"].shape[0]
     out = np.zeros((n, len(labels), 3))
+    flexion = {}                           # (prox, dist) → deviation from its mean (n,), rad
 
-    def flexion(prox, dist):               # rotation of dist relative to prox about their y axes
-        rel = np.einsum("nji,njk->nik", kin.R[prox].v, kin.R[dist].v)
-        phi = np.arctan2(rel[:, 0, 2], rel[:, 2, 2])
-        return phi - phi.mean()
+    def deviation(prox, dist):             # rotation of dist relative to prox about their y axes
+        if (prox, dist) not in flexion:
+            rel = np.einsum("nji,njk->nik", kin.R[prox].v, kin.R[dist].v)
+            phi = np.arctan2(rel[:, 0, 2], rel[:, 2, 2])
+            flexion[prox, dist] = phi - phi.mean()
+        return flexion[prox, dist]
     for j, label in enumerate(labels):
         seg = mset[label][0]
         base, sg = seg.rsplit("_", 1) if seg.endswith(("_l", "_r")) else (seg, "")
-        if base not in _SOFT_TISSUE_JOINTS or label[1:3] not in ("TH", "SK"):
+        if base not in _SOFT_TISSUE_JOINTS or not _on_soft_tissue(label):
             continue
         name = lambda s: s if s == "pelvis" else f"{s}_{sg}"  # noqa: E731
         local = np.zeros((n, 3))
         for prox, dist in _SOFT_TISSUE_JOINTS[base]:
             u = rng.normal(size=3)
-            local += amplitude * np.outer(flexion(name(prox), name(dist)), u / np.linalg.norm(u))
+            local += amplitude * np.outer(deviation(name(prox), name(dist)), u / np.linalg.norm(u))
         out[:, j] = np.einsum("nij,nj->ni", kin.R[seg].v, local)
     return out
 
@@ -198,7 +207,7 @@ def _markers(kin, mset, rng, lab: LabConfig, *, gaps: bool):
     gap_mask = np.zeros(clean.shape[:2], bool)
     if gaps and lab.gap_markers:
         # gaps in cluster markers only (one per chosen marker), so every segment keeps ≥ 3
-        cands = [j for j, s in enumerate(labels) if s[1:3] in ("TH", "SK")]
+        cands = [j for j, s in enumerate(labels) if _on_soft_tissue(s)]
         for j in rng.choice(cands, size=min(lab.gap_markers, len(cands)), replace=False):
             length = int(round(lab.gap_length * lab.point_rate))
             start = int(rng.integers(n // 4, max(n // 4 + 1, n - length - n // 4)))
