@@ -85,7 +85,8 @@ def _plate_layout(p: WalkerParams, treadmill: bool, geo) -> list[dict]:
                 {"centre": (0.1, -0.15, 0.0), "size": (1.6, 0.28), "type": 4}]
     sl = p.stride_length
     foot_mid = geo.heel[0] + 0.5 * (geo.mtp[0] + 0.06 - geo.heel[0]) - geo.heel[0]
-    # footprints: left heels at k·sl, right heels at (k + ½)·sl; plates under strides 1 and 2
+    # footprints at the layout's stride: left heels at k·sl, right heels at (k + ½)·sl; plates under
+    # strides 1 and 2 (each walk starts so that its own stride lands on them: write_session)
     xs = [1 * sl + foot_mid, 1.5 * sl + foot_mid, 2 * sl + foot_mid]
     return [{"centre": (x, 0.0, 0.0), "size": (0.508, 0.464), "type": t} for x, t in zip(xs, (2, 4, 2))]
 
@@ -391,14 +392,15 @@ def _balance_truth(w: Walk, we: Walk, strike_t: np.ndarray, mass: float, trial: 
 
 
 def _walk_exact(folder: Path, name: str, pw: WalkerParams, lab: LabConfig, layout: list[dict], strides: int,
-                slip, pull, films: bool) -> dict:
+                slip, pull, films: bool, x_start: float = 0.0) -> dict:
     """Everything of a walking trial that needs no random numbers: the walk at the capture
     rate, the loads of the feet on the plates (``layout``) at the analog rate, its films
     (written to ``folder``), its heel positions at each foot strike and its truth metrics (run
-    in a worker process; the noise is added afterwards, in order)."""
+    in a worker process; the noise is added afterwards, in order). The first left heel strike
+    is at ``x_start`` (m)."""
     from threadpoolctl import threadpool_limits
     with threadpool_limits(limits=1):
-        return _walk_exact_1(folder, name, pw, lab, layout, strides, slip, pull, films)
+        return _walk_exact_1(folder, name, pw, lab, layout, strides, slip, pull, films, x_start)
 
 
 def _plate_stances(w: Walk, layout: list[dict], ratio: int, n_analog: int, *, margin: float = 0.1) -> np.ndarray:
@@ -422,20 +424,20 @@ def _plate_stances(w: Walk, layout: list[dict], ratio: int, n_analog: int, *, ma
     return keep
 
 
-def _walk_exact_1(folder, name, pw, lab, layout, strides, slip, pull, films) -> dict:
+def _walk_exact_1(folder, name, pw, lab, layout, strides, slip, pull, films, x_start) -> dict:
     geo = geometry(pw)
     segp = inertia(pw, geo)
     mass = sum(sp.mass for sp in segp.values())
     ratio = int(round(lab.analog_rate / lab.point_rate))
     dur = strides * pw.stride_time
-    w = generate_walk(pw, duration=dur, rate=lab.point_rate, slip=slip, pull=pull)
+    w = generate_walk(pw, duration=dur, rate=lab.point_rate, slip=slip, pull=pull, x_start=x_start)
     c = w.pelvis_coeffs
     grid = (pw, geo, segp, mass, c["t0"], c["period"], c["x"], c["y"], c["z"])
     # the feet's loads at the analog rate, where a plate may see them: the walker evaluated in
     # the stances near a plate only (zero load elsewhere, which no plate measures)
     ta = np.arange(len(w.t) * ratio) / lab.analog_rate
     sel = _plate_stances(w, layout, ratio, len(ta))
-    wa = evaluate(*grid, ta[sel], slip, pull, 0.0)
+    wa = evaluate(*grid, ta[sel], slip, pull, x_start)
     loads = {"foot_force": {}, "foot_cop": {}, "foot_free_moment": {}}
     for key, fill in (("foot_force", 0.0), ("foot_cop", np.nan), ("foot_free_moment", 0.0)):
         for side, part in getattr(wa, key).items():
@@ -446,7 +448,7 @@ def _walk_exact_1(folder, name, pw, lab, layout, strides, slip, pull, films) -> 
     if films:
         n_f = int(np.floor((dur - lab.film_lag) * lab.film_rate))
         tf = lab.film_lag + np.arange(n_f) / lab.film_rate
-        wf = evaluate(*grid, tf, slip, pull, 0.0)
+        wf = evaluate(*grid, tf, slip, pull, x_start)
         out["films"] = {}
         for side in ("left", "right"):
             fname = f"{name}_{side[0].upper()}.asf"
@@ -459,7 +461,7 @@ def _walk_exact_1(folder, name, pw, lab, layout, strides, slip, pull, films) -> 
             out["film_arrays"][f"film_cop_{side}"] = wf.foot_cop[side]
     # heel and MT5 markers at every foot strike, in one evaluation of the walker at those times
     strike_t = np.concatenate([w.events[sd]["foot_strike"] for sd in ("left", "right")])
-    we = evaluate(*grid, strike_t, slip, pull, 0.0)
+    we = evaluate(*grid, strike_t, slip, pull, x_start)
     mset = marker_set(geo, pw.height)
     at_strike = {}
     for label in ("LHEE", "RHEE", "LMT5", "RMT5"):
@@ -646,10 +648,18 @@ def _write_session(folder, *, seed, treadmill, params, lab, subject_id, session_
 
     # the walking trials: several walks at slightly different speeds (cadence kept), as a subject
     # varies, and the special trials; their exact states are computed in worker processes
-    # (longest first) while the standing trials are written
+    # (longest first) while the standing trials are written. Each overground walk starts where
+    # its own stride puts its heels on the plates as the layout's stride does at the middle
+    # plate (as a lab moves a subject's start line until they strike the plates cleanly): from
+    # one start the steps of a walk 0.05 m/s faster land 5 cm further per stride, 10 cm by the
+    # third plate
     speeds = [p.speed + 0.05 * (k - (lab.n_walks - 1) / 2) for k in range(lab.n_walks)]
-    specs = [dict(name=f"walk{k + 1:02d}", kind="walk", strides=lab.walk_strides, pw=replace(p, speed=v),
-                  slip=None, pull=None, films=True, gaps=True) for k, v in enumerate(speeds)]
+    specs = []
+    for k, v in enumerate(speeds):
+        pw = replace(p, speed=v)
+        x0 = 0.0 if treadmill else 1.5 * (p.stride_length - pw.stride_length)
+        specs.append(dict(name=f"walk{k + 1:02d}", kind="walk", strides=lab.walk_strides, pw=pw,
+                          slip=None, pull=None, films=True, gaps=True, x_start=x0))
     slip = pull = None
     if special_trials and not treadmill:
         T = p.stride_time
@@ -658,8 +668,9 @@ def _write_session(folder, *, seed, treadmill, params, lab, subject_id, session_
                     point=(0.0, 0.0, geo.lengths["trunk"] - 0.03 * p.height))
         slip = SlipSpec(side="left", stride=3, distance=0.25, onset=0.03, duration=0.25)
         specs += [dict(name="perturbation", kind="perturbation", strides=8, pw=p, slip=None, pull=pull,
-                       films=False, gaps=False),
-                  dict(name="slip", kind="slip", strides=6, pw=p, slip=slip, pull=None, films=False, gaps=False)]
+                       films=False, gaps=False, x_start=0.0),
+                  dict(name="slip", kind="slip", strides=6, pw=p, slip=slip, pull=None, films=False, gaps=False,
+                       x_start=0.0)]
     pending = {}
     order = sorted(specs, key=lambda sp: -sp["strides"])
     if pool is not None:
@@ -667,7 +678,8 @@ def _write_session(folder, *, seed, treadmill, params, lab, subject_id, session_
         # standing trials are written, so that no core idles while the last trial is computed
         for spec in order[:-1]:
             pending[spec["name"]] = pool.submit(_walk_exact, folder, spec["name"], spec["pw"], lab, layout,
-                                                spec["strides"], spec["slip"], spec["pull"], spec["films"])
+                                                spec["strides"], spec["slip"], spec["pull"], spec["films"],
+                                                spec["x_start"])
 
     # ---- static: standing still on plate 2 (both feet), 3 s
     def standing(name, kind, duration, films_fn=None):
@@ -750,7 +762,7 @@ def _write_session(folder, *, seed, treadmill, params, lab, subject_id, session_
     # ---- walks: exact states in worker processes (and here), noise here in a fixed order
     def exact(spec):
         return _walk_exact(folder, spec["name"], spec["pw"], lab, layout, spec["strides"], spec["slip"],
-                           spec["pull"], spec["films"])
+                           spec["pull"], spec["films"], spec["x_start"])
 
     done = {order[-1]["name"]: exact(order[-1])} if pool is not None else {}
 
