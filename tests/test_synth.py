@@ -336,24 +336,77 @@ def _sagittal_angles(z, side: str):
     "walker's at 30 %). A walker built on those (branch proto/walker-people-swing) passes this "
     "test (7.3°, 11°) only by walking crouched: its knee is at 18–24° from 10 to 40 % of the "
     "cycle and 41° at 50 % (Schwartz 2008 means: 19…6° and 12°), its thigh never extends past "
-    "vertical (people's reaches ~18°), and it halves the sagittal WBAM range"))
+    "vertical (people's reaches ~18°), and it halves the sagittal WBAM range. Stop 28, the "
+    "walker at the Qualisys subject's speed, cadence and height against that subject: its "
+    "leading ankle lands 0.34 m ahead of its hip (the subject's 0.26–0.31) because its hips sit "
+    "back: its COM is 26 mm ahead of the hip centres' midpoint at heel strike and 25 mm over the "
+    "stride (the subject's within ±4 mm and 0.4 mm; legs +14 mm of the difference, the upper body "
+    "+11), and its two ankles are 0.65 m apart at heel strike (0.57–0.62) at the same step length. "
+    "A lower trailing knee target changes nothing (15.2° at 1.25 m/s); with the trailing heel "
+    "raised sooner (TOE_ROLL_RATE 1.0, S_HO 0.5) the trailing leg would let the pelvis rise 1.5–3 cm "
+    "at the strike, but the leading leg caps it ~2 % of the cycle before, when it is most "
+    "stretched (the subject's too is most stretched 25–35 ms before the strike, its ankle then "
+    "moving at 0.6–0.9 m/s, the walker's 0.57): the leading knee comes to 11–13° and the trailing "
+    "one, at the strike, to 23–37° (people 6–18°)"))
 def test_walker_swing_ends_like_walking(overground):
-    """Terminal swing as in people (Perry & Burnfield): knee within 10° of extension at heel
-    strike, ankle dorsiflexion under 15° through the last quarter of swing (people: ~5° and
-    0–5°; the bounds leave room for the walker's own style)."""
+    """Terminal swing as in people (:func:`_swing_ends_like_walking`)."""
     z = _truth(overground, "walk01")
-    t = z["time"]
     for side, name in (("l", "left"), ("r", "right")):
         knee, ankle = _sagittal_angles(z, side)
-        strikes, i = _strikes(z, name)
-        offs = z[f"event_{name}_foot_off"]
-        print(side, "knee at heel strike", np.round(knee[i], 1))
-        assert (knee[i] < 10).all()
-        for a in strikes[1:]:
-            off = offs[offs < a][-1]
-            late = (t >= a - 0.25 * (a - off)) & (t <= a)
-            print(side, "late-swing ankle max", round(float(ankle[late].max()), 1))
-            assert ankle[late].max() < 15
+        _swing_ends_like_walking(z["time"], knee, ankle, z[f"event_{name}_foot_strike"],
+                                 z[f"event_{name}_foot_off"], label=name)
+
+
+def _swing_ends_like_walking(t, knee, ankle, strikes, offs, *, label: str) -> None:
+    """Terminal swing as in people (Perry & Burnfield), asserted: knee flexion (deg, ``knee``
+    (n,) at times ``t``) within 10° of extension at each foot strike, ankle dorsiflexion
+    (``ankle``) under 15° through the last quarter of each swing (people: ~5° and 0–5°; the
+    bounds leave room for the walker's own style). Real walkers meet it: gait-pig's Plug-in
+    Gait angles (:func:`test_swing_end_criterion_holds_for_a_real_walker`); c3d.org's Qualisys
+    subject through the pipeline's IOR model has 7.8°, 9.0°, 9.7° and 13.1° at its four strikes
+    (one over) and 3.3–4.5° late in swing."""
+    strikes = strikes[(strikes >= t[0]) & (strikes <= t[-1])]
+    i = np.searchsorted(t, strikes)
+    print(label, "knee at heel strike", np.round(knee[i], 1))
+    assert len(i) >= 2 and (knee[i] < 10).all()
+    late_max = []
+    for a in strikes:
+        before = offs[offs < a]
+        if not len(before) or before[-1] < t[0]:
+            continue
+        late = (t >= a - 0.25 * (a - before[-1])) & (t <= a)
+        late_max.append(float(ankle[late].max()))
+    print(label, "late-swing ankle max", np.round(late_max, 1))
+    assert late_max and max(late_max) < 15
+
+
+@pytest.mark.shared_data
+def test_swing_end_criterion_holds_for_a_real_walker(data):
+    """The swing-end criterion the walker is held to, applied to a person as Vicon measured
+    them: gait-pig's stored Plug-in Gait knee and ankle angles (read with ezc3d) and its stored
+    events, on the frames where both angles are stored (two strikes a side). Measured: knee
+    −1.3…−3.2° at heel strike (a little hyperextended), ankle at most −3.7° (left) and −5.7°
+    (right) late in swing."""
+    import ezc3d
+    c = ezc3d.c3d(str(data / "c3d" / "plugin_gait" / "gait-pig.c3d"))
+    labels = c["parameters"]["POINT"]["LABELS"]["value"]
+    rate, first = c["header"]["points"]["frame_rate"], c["header"]["points"]["first_frame"]
+    pts = c["data"]["points"]
+    t = (first + np.arange(pts.shape[2])) / rate
+    ev = c["parameters"]["EVENT"]
+    times = np.asarray(ev["TIMES"]["value"], float)
+    times = times[1] if times.ndim == 2 else times
+    for side in ("Left", "Right"):
+        def angle(name):
+            a = pts[0, labels.index(f"A22:{side[0]}{name}Angles")]
+            return np.where(np.isfinite(a), a, np.nan)
+        knee, ankle = angle("Knee"), angle("Ankle")
+        of = {lab: np.sort(times[[cx == side and lb == lab for cx, lb in zip(ev["CONTEXTS"]["value"], ev["LABELS"]["value"])]])
+              for lab in ("Foot Strike", "Foot Off")}
+        ok = np.isfinite(knee) & np.isfinite(ankle)
+        last = t[ok][-1]
+        _swing_ends_like_walking(t[ok], knee[ok], ankle[ok], of["Foot Strike"][of["Foot Strike"] <= last],
+                                 of["Foot Off"], label=side)
 
 
 def _zxy_angles(R: np.ndarray) -> np.ndarray:
