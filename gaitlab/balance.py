@@ -395,8 +395,8 @@ def balance_metrics(trial, filtered_markers, wrenches, gait_events, joint_loads=
         states = {}
         mass = trial.subject.mass
         if mass is None:
-            sides = [s for s in ("left", "right") if len(ev.of("foot_strike", s)) >= 2]
-            mass = estimate_body_mass(trial.force_plates, strikes=ev.of("foot_strike", sides[0])) if sides else None
+            steps = wrenches.measured_steps(ev)
+            mass = estimate_body_mass(trial.force_plates, steps=steps) if steps else None
             if mass is not None:
                 notes["body_mass"] = f"estimated from the plates: {mass:.1f} kg"
         notes["kinetics"] = "no joint_loads: RCOF and slips only"

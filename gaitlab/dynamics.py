@@ -295,6 +295,7 @@ class JointLoads:
         frame, about that hip), or None where the model has no upper body
     body_mass : float, kg; mass_estimated : bool
     cycles_measured : list of (side, cycle, strike, off, next strike) whose stance was on a plate
+    mass_source : str, how the body mass was estimated ("" when given)
     """
     time: np.ndarray
     moments: dict
@@ -308,6 +309,7 @@ class JointLoads:
     notes: dict
     states: dict = field(default_factory=dict)     # segment → SegmentState (for balance)
     ground: dict = field(default_factory=dict)     # side → (F, free moment, COP) used
+    mass_source: str = ""
 
     def _curve(self, y: np.ndarray, t0: float, t1: float) -> np.ndarray:
         tt = t0 + (t1 - t0) * np.linspace(0, 1, 101)
@@ -374,6 +376,7 @@ class JointLoads:
 
     def info(self) -> dict:
         return {"body_mass_kg": self.body_mass, "body_mass_estimated": self.mass_estimated,
+                **({"body_mass_source": self.mass_source} if self.mass_source else {}),
                 "projection": "orthogonal projection onto the JCS axes (e1 proximal y, e2 = e1 x e3, "
                               "e3 distal z); moments internal, on the distal segment",
                 "segments": self.notes,
@@ -408,8 +411,9 @@ def joint_loads(trial, filtered_markers, joint_centres, wrenches, gait_events, *
     10 Hz keeps them within −3.0…+2.1 % and −1.1…+3.7 %; on Vicon's gait-raw (50 Hz) 6 Hz
     agrees best with Plug-in Gait (hip power r 0.93–0.96; 15 Hz: 0.80–0.83).
 
-    Body mass from the subject, else estimated from the plates over whole strides (and said
-    so). Moments per kg, internal, in the JCS (:func:`jcs_moment`); powers per kg; curves and
+    Body mass from the subject, else estimated from the plates over the steps (foot strike to
+    foot strike) that stood wholly on them (:meth:`gaitlab.forceplates.FootWrenches.measured_steps`;
+    said so in the notes). Moments per kg, internal, in the JCS (:func:`jcs_moment`); powers per kg; curves and
     peak metrics only for cycles whose stance stood on one unflagged plate contact.
     """
     from .body import inertial_model
@@ -425,16 +429,20 @@ def joint_loads(trial, filtered_markers, joint_centres, wrenches, gait_events, *
         wrenches = foot_wrenches(trial.force_plates, mk, cutoff_hz=cutoff_hz, contacts=wrenches.contacts)
     mass, estimated = trial.subject.mass, bool(trial.subject.mass_estimated)
     events = gait_events.events
+    mass_note = ""
     if mass is None:
-        sides = [s for s in ("left", "right") if len(events.of("foot_strike", s)) >= 2]
-        mass = estimate_body_mass(trial.force_plates, strikes=events.of("foot_strike", sides[0])) if sides else None
+        steps = wrenches.measured_steps(events)
+        mass = estimate_body_mass(trial.force_plates, steps=steps) if steps else None
         estimated = True
         if mass is None:
             if not any(not c.flagged for c in wrenches.contacts):    # nothing to compute kinetics of
                 return JointLoads(mk.time, {}, {}, {}, {}, None, float("nan"), True, [],
                                   {"": "no body mass and no usable plate contact: no kinetics"})
-            raise ValueError("no body mass: the session gives none (subject.mass_kg or --mass) and the "
-                             "plates do not carry whole strides to estimate it from")
+            raise ValueError("no body mass: the session gives none (subject.mass_kg or --mass) and no "
+                             "step from one foot strike to the next stood wholly on the plates to "
+                             "estimate it from")
+        mass_note = (f"estimated from the plates: {mass:.1f} kg, the mean vertical force over "
+                     f"{len(steps)} step(s) that stood wholly on them ({sum(b - a for a, b in steps):.2f} s)")
     params, notes = inertial_model(P, mk, body_mass=mass, sex=trial.subject.sex or "female")
     states = segment_states(P, params, rate=mk.rate)
     ground = {s: (wrenches.force[s], wrenches.free_moment[s], wrenches.cop[s]) for s in ("left", "right")}
@@ -468,4 +476,4 @@ def joint_loads(trial, filtered_markers, joint_centres, wrenches, gait_events, *
             if off.size and time[0] <= t0 and t1 <= time[-1] and wrenches.stance_measured(side, t0, off[0]):
                 measured.append((side, c, float(t0), float(off[0]), float(t1)))
     return JointLoads(time, moments, powers, forces, valid, residual, float(mass), estimated, measured, notes,
-                      states, ground)
+                      states, ground, mass_note)

@@ -139,7 +139,8 @@ def surface_wrench(force: np.ndarray, moment_centre: np.ndarray, *, threshold: f
     return cop, free, loaded
 
 
-def estimate_body_mass(plates, *, strikes=None, g: float = 9.81, min_fraction: float = 0.95) -> float | None:
+def estimate_body_mass(plates, *, strikes=None, steps=None, g: float = 9.81,
+                       min_fraction: float = 0.95) -> float | None:
     """Body mass (kg) from the mean total vertical force, where the plates carry the whole body.
 
     Parameters
@@ -147,18 +148,32 @@ def estimate_body_mass(plates, *, strikes=None, g: float = 9.81, min_fraction: f
     plates : sequence of ForcePlate (same rate and start)
     strikes : array of foot-strike times of one side (s), optional
         With them, the mean is taken over the whole strides between the first and the last (a
-        treadmill, or a walkway where every step lands on a plate); without, over the whole
-        record (a static trial).
+        treadmill, where every step lands on a plate); without them or ``steps``, over the
+        whole record (a static trial).
+    steps : sequence of (start, end) s, optional
+        Windows from one foot strike to the next during which all the body's ground contact
+        stood on the plates (:meth:`FootWrenches.measured_steps`): the mean over them. From one
+        heel strike to the next the COM's vertical velocity comes back to what it was (to
+        within the gait's asymmetry), so the mean vertical force is the weight. A stride on a
+        walkway whose steps do not all land on plates is not such a window: in a double support
+        the foot off the plates carries up to the whole weight (c3d.org's Qualisys walk: a
+        trailing foot on the floor for 95 ms of the stride from plate 1 put the mass 6.5 % low).
     min_fraction : float
         The estimate is refused (None) unless the summed vertical force exceeds 20 N in at least
         this fraction of the window: feet off the plates would bias it low.
     """
     if not plates:
         return None
+    if strikes is not None and steps is not None:
+        raise ValueError("estimate_body_mass: give strikes or steps, not both")
     fz = sum(np.nan_to_num(p.force[:, 2]) for p in plates)
     t = plates[0].time
     sel = np.ones_like(fz, bool)
-    if strikes is not None and len(strikes) >= 2:
+    if steps is not None:
+        sel = np.zeros_like(fz, bool)
+        for a, b in steps:
+            sel |= (t >= a) & (t < b)
+    elif strikes is not None and len(strikes) >= 2:
         sel = (t >= strikes[0]) & (t < strikes[-1])
     if sel.sum() < 2 or (fz[sel] > 20.0).mean() < min_fraction:
         return None
@@ -348,6 +363,34 @@ class FootWrenches:
         (within 20 ms at each end)."""
         return any(c.side == side and not c.flagged and abs(c.strike - strike) <= 0.02
                    and abs(c.off - off) <= 0.02 for c in self.contacts)
+
+    def measured_steps(self, events) -> list[tuple[float, float]]:
+        """The steps, from one foot strike to the next of either foot ((start, end) s), during
+        which all the body's ground contact stood on unflagged plate contacts: every stance of
+        either foot that overlaps the step is covered by one (:meth:`stance_measured`). A stance
+        whose strike or off the record does not hold is not known to be measured, nor is any
+        step it overlaps; without events of both feet there are none."""
+        stances = []
+        for side in ("left", "right"):
+            fs, fo = events.of("foot_strike", side), events.of("foot_off", side)
+            if not (fs.size or fo.size):
+                return []
+            for s in fs:
+                after = fo[fo > s]
+                o = after[0] if after.size else np.inf
+                if (fs > s).any() and fs[fs > s][0] < o:          # the next strike came first: off missed
+                    o = np.inf
+                stances.append((s, o, bool(np.isfinite(o) and self.stance_measured(side, s, o))))
+            before = fo[fo < fs.min()] if fs.size else fo
+            if before.size:                                         # a stance begun before the record
+                stances.append((-np.inf, before[0], False))
+        strikes = np.sort(np.concatenate([events.of("foot_strike", s) for s in ("left", "right")]))
+        out = []
+        for a, b in zip(strikes[:-1], strikes[1:]):
+            over = [ok for s, o, ok in stances if s < b and o > a]
+            if b > a and over and all(over):
+                out.append((float(a), float(b)))
+        return out
 
     def metrics(self) -> list[dict]:
         """Counts of plate contacts excluded for two feet on a plate, or a foot partly off it

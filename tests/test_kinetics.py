@@ -207,6 +207,62 @@ def test_wrenches_match_truth_unfiltered(session, truth):
         assert np.abs(w.cop[side][heavy, :2] - z[f"foot_cop_{side}"][heavy, :2]).max() < 0.005
 
 
+def test_body_mass_estimated_overground_from_the_steps_on_the_plates(session, truth):
+    """Overground, without a subject mass, joint_loads estimates it from the steps (foot strike
+    to foot strike) that stood wholly on the plates, within 0.5 % of the truth (measured
+    −0.02 %, two steps: right foot on plate 2 to left foot on plate 3 and on to the next right
+    strike; the COM's vertical velocity at the strikes differs by the gait's asymmetry only),
+    and says which. The stride from the left
+    strike on plate 1 to the one on plate 3, which a rule of whole strides of one side would
+    take, holds a double support whose trailing foot stands on the floor: from the plates alone
+    it puts the mass more than 5 % low (measured −5.2 %; on c3d.org's Qualisys walk −6.5 %)."""
+    from gaitlab.forceplates import estimate_body_mass
+    z, meta = truth
+    m = meta["subject"]["mass_kg"]
+    jl, w = _stages(session / "walk01.c3d", cutoff_hz=None)
+    print("estimated", round(jl.body_mass, 2), "truth", m, jl.mass_source)
+    assert jl.mass_estimated and abs(jl.body_mass / m - 1) < 0.005
+    t = gaitlab.read_trial(session / "walk01.c3d")
+    assert len(w.measured_steps(gait_events(t, filtered_markers(t), w).events)) == 2
+    assert "2 step(s)" in jl.mass_source and jl.info()["body_mass_source"] == jl.mass_source
+    plates = {c.plate: c for c in w.contacts if c.side == "left" and not c.flagged}
+    stride = [plates[1].strike, plates[3].strike]
+    low = estimate_body_mass(t.force_plates, strikes=stride)
+    print("the stride from plate 1 to plate 3, plates alone:", round(low, 2), f"({100 * (low / m - 1):+.1f} %)")
+    assert low / m - 1 < -0.05
+
+
+@pytest.mark.shared_data
+def test_body_mass_of_the_qualisys_walker_by_two_routes(data):
+    """c3d.org's Qualisys walk stores no mass. Its one whole left stride on the plates begins
+    with 95 ms of double support whose trailing right foot stands on the floor, so the mean
+    vertical force over it gives 62.6 kg; the one step that stood wholly on the plates (right
+    strike on plate 2 to the next left strike) gives 66.8 kg. A second route that shares no
+    assumption with it, the linear momentum balance Σ Fz = M (a_z + g) over every frame whose
+    ground contact was measured, with the COM's acceleration from the full-body model (its
+    mass fractions, not its mass), gives 66.9 kg. The two agree within 1 % (measured 0.15 %;
+    on the synthetic walks, where the truth is known, the routes are −0.1 % and +0.2 % off)."""
+    from gaitlab.balance import angular_momentum
+    t = gaitlab.read_trial(data / "c3d" / "other" / "Qualisys.c3d")
+    assert t.subject.mass is None
+    fm = filtered_markers(t)
+    w = wrenches(t, fm)
+    g = gait_events(t, fm, w)
+    jc = joint_centres(t, fm, segment_poses(t, fm))
+    jl = joint_loads(t, fm, jc, w, g)
+    steps = w.measured_steps(g.events)
+    assert len(steps) == 1 and jl.mass_estimated
+    am = angular_momentum(jl.states)
+    valid = jl.valid["left"] & jl.valid["right"]
+    fz = sum(np.nan_to_num(jl.ground[s][0][:, 2]) for s in ("left", "right"))
+    momentum = fz[valid].sum() / (am.com_acc[valid, 2] + 9.81).sum()
+    from gaitlab.forceplates import estimate_body_mass
+    stride = estimate_body_mass(t.force_plates, strikes=g.events.of("foot_strike", "left"))
+    print(f"steps {jl.body_mass:.2f} kg, momentum balance {momentum:.2f} kg, the left stride {stride:.2f} kg")
+    assert abs(jl.body_mass / momentum - 1) < 0.01
+    assert stride / momentum - 1 < -0.05
+
+
 @pytest.mark.shared_data
 def test_plugin_gait_moments_and_powers(data):
     """gait-raw.c3d (no mass: estimated from its two plates over the left stride) against the

@@ -500,7 +500,9 @@ def build_report(session_out: str | os.PathLike, *, norms: str | os.PathLike | N
     estimated = any((t["info"].get("joint_loads") or {}).get("body_mass_estimated") for t in manifest["trials"])
     mass = subj.get("mass_kg")
     mass_txt = (f"{mass:.1f} kg (given)" if mass is not None else
-                f"{np.mean(list(masses)):.1f} kg (estimated from the plates)" if masses else "unknown")
+                f"{np.mean(list(masses)):.1f} kg (estimated from the steps that stood wholly on the plates"
+                + (f"; per trial {min(masses):.1f}–{max(masses):.1f} kg)" if len(masses) > 1 else ")")
+                if masses else "unknown")
     if mass is None and masses and not estimated:
         mass_txt = f"{np.mean(list(masses)):.1f} kg (from the files)"
     S = "Subject and session"
