@@ -77,6 +77,43 @@ def test_pdf_pages_and_text(results):
     assert EVIL in text           # the PDF shows the id as text (nothing to execute there)
 
 
+def test_pdf_tables_wrap_long_cells_instead_of_cutting_them():
+    """A PDF table's cell longer than its column goes on over further lines of its row: every
+    word of every cell is printed, no line is wider than the page's table width, and the other
+    columns stay aligned (before stop 28 each cell was cut at 28 characters: the report's
+    quality table lost the end of every message)."""
+    from gaitlab.report.core import PDF_TABLE_CHARS, _table_lines
+    why = ("hip_l: SCoRE over this trial lies 56 mm from the harrington regression, more than the "
+           "30 mm allowed (walking fixes a hip poorly along its flexion axis), so the regression is used")
+    cols = ["trial", "item", "verdict", "why"]
+    cells = [["walk01", "hip_centre_score_rejected", "check", why],
+             ["walk02", "tracking_residual_rms_thigh_left_and_more_than_28", "check", "short"]]
+    head, body = _table_lines(cols, cells)
+    assert len(head) == 1 and head[0].split() == cols
+    assert max(len(ln) for ln in head + body) <= PDF_TABLE_CHARS
+    starts = [head[0].index(c) for c in cols] + [None]
+    rows = []                                   # each row's lines: a row starts with its trial
+    for ln in body:
+        if ln[:starts[1]].strip():
+            rows.append([])
+        rows[-1].append(ln)
+    assert len(rows) == len(cells)
+    for lines, cell in zip(rows, cells):
+        for k, text in enumerate(cell):        # each column's slices, read down the row, are the cell
+            printed = "".join(ln[starts[k]:starts[k + 1]] for ln in lines)
+            assert printed.replace(" ", "") == text.replace(" ", ""), (k, printed)
+    assert len(rows[0]) > 1 and len(rows[1]) > 1   # the long cells took more lines
+
+
+def test_report_messages_are_whole_or_marked_cut():
+    from gaitlab.report.build import MESSAGE_CHARS, _brief
+    text = "word " * 50
+    assert _brief(text) == text
+    long = "word " * 200
+    cut = _brief(long)
+    assert cut.endswith(" …") and len(cut) <= MESSAGE_CHARS + 2 and long.startswith(cut[:-2])
+
+
 def test_report_of_a_folder_without_results(tmp_path):
     assert main(["report", str(tmp_path)]) == 2
 

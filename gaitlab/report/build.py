@@ -36,6 +36,19 @@ QUALITY_RULES = [
 ]
 
 
+
+#: the longest message a report's table shows whole; a longer one is cut at a word, with "…"
+MESSAGE_CHARS = 600
+
+
+def _brief(text: str, limit: int = MESSAGE_CHARS) -> str:
+    """``text`` whole, or cut at the last word before ``limit`` characters and marked "…"."""
+    text = str(text)
+    if len(text) <= limit:
+        return text
+    cut = text[:limit].rsplit(" ", 1)[0]
+    return cut + " …"
+
 def verdict(metric: str, value: float) -> tuple[str, str] | None:
     """("ok" | "check" | "bad", why) for a data-quality metric, or None if it has no rule."""
     for prefix, check, bad, why in QUALITY_RULES:
@@ -514,17 +527,17 @@ def build_report(session_out: str | os.PathLike, *, norms: str | os.PathLike | N
     for a in sess.get("assumptions", []):
         rep.add_text(S, f"Assumed: {a}", verdict="check")
     rep.add_table(S, ["trial", "kind", "status", "note"],
-                  [[t["name"], t["kind"], t["status"], (t.get("error") or "")[:200]] for t in manifest["trials"]])
+                  [[t["name"], t["kind"], t["status"], _brief(t.get("error") or "")] for t in manifest["trials"]])
 
     # 2 data quality
     Q = "Data quality"
     rows = []
     for t in manifest["trials"]:
         if t["status"] != "ok":
-            rows.append([t["name"], "stage", "bad", "", t.get("error", "")[:160]])
+            rows.append([t["name"], "stage", "bad", "", _brief(t.get("error", ""))])
         for p in t.get("problems", []):
             rows.append([t["name"], p.get("code", ""), "bad" if p.get("severity") == "error" else "check", "",
-                         p.get("message", "")[:160]])
+                         _brief(p.get("message", ""))])
     n_ok = 0
     for r in metrics:
         v = verdict(r["metric"], _f(r["value"]))

@@ -204,12 +204,10 @@ class Report:
                     elif it.kind == "table":
                         cols, rows = it.payload
                         cells = [[_ascii(_cell(v)[0]) for v in r] for r in rows]      # widths as printed
-                        cols = [_ascii(str(c)) for c in cols]
-                        width = [min(28, max([len(str(c))] + [len(r[k]) for r in cells if k < len(r)]))
-                                 for k, c in enumerate(cols)]
-                        fmt = lambda vals: "  ".join(str(v)[:w].ljust(w) for v, w in zip(vals, width))  # noqa: E731
-                        line(fmt(cols), family="monospace", size=7, weight="bold")
-                        block([fmt(r) for r in cells])
+                        head_lines, body = _table_lines([_ascii(str(c)) for c in cols], cells)
+                        for h in head_lines:
+                            line(h, family="monospace", size=7, weight="bold")
+                        block(body)
                         if it.caption:
                             for chunk in _wrap(it.caption, 120):
                                 line(chunk, size=7.5, color="#555")
@@ -327,6 +325,36 @@ def _latin(text: str) -> bool:
 def _not_weight_warning(record) -> bool:
     """A logging filter: drops matplotlib's "Failed to find font weight" (for the standard fonts)."""
     return not str(record.msg).startswith("findfont: Failed to find font weight")
+
+
+#: characters of a PDF table line (7 pt monospace across the A4 page's text width), and the
+#: widest a column is made before the others have their natural width
+PDF_TABLE_CHARS, PDF_COLUMN_CHARS = 120, 28
+
+
+def _table_lines(cols: list[str], cells: list[list[str]], *, chars: int = PDF_TABLE_CHARS,
+                 column: int = PDF_COLUMN_CHARS) -> tuple[list[str], list[str]]:
+    """A table as monospace text lines (header lines, body lines) no wider than ``chars``: each
+    column as wide as its widest cell up to ``column`` characters, the room left over given to
+    the columns that want more, the last first (a table's last column is usually its
+    explanation); a cell longer than its column wraps onto further lines of its row, so nothing
+    is cut off."""
+    import textwrap
+    n = len(cols)
+    natural = [max([len(cols[k])] + [len(r[k]) for r in cells if k < len(r)]) for k in range(n)]
+    width = [max(1, min(column, w)) for w in natural]
+    spare = chars - sum(width) - 2 * (n - 1)
+    for k in reversed(range(n)):
+        more = min(max(spare, 0), natural[k] - width[k])
+        width[k] += more
+        spare -= more
+
+    def rows_of(vals):
+        parts = [textwrap.wrap(str(v), w, break_long_words=True, break_on_hyphens=False) or [""]
+                 for v, w in zip(vals, width)]
+        return ["  ".join((p[i] if i < len(p) else "").ljust(w) for p, w in zip(parts, width)).rstrip()
+                for i in range(max(len(p) for p in parts))]
+    return rows_of(cols), [ln for r in cells for ln in rows_of(list(r) + [""] * (n - len(r)))]
 
 
 def _wrap(text: str, width: int) -> list[str]:
