@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import re
 
+import numpy as np
 import pytest
 
 from gaitlab.cli import main
@@ -103,6 +104,32 @@ def test_pdf_tables_wrap_long_cells_instead_of_cutting_them():
             printed = "".join(ln[starts[k]:starts[k + 1]] for ln in lines)
             assert printed.replace(" ", "") == text.replace(" ", ""), (k, printed)
     assert len(rows[0]) > 1 and len(rows[1]) > 1   # the long cells took more lines
+
+
+def test_pdf_table_rows_are_evenly_spaced(tmp_path):
+    """A PDF table's rows sit one line step (10.5 pt at 7 pt) apart and what follows the table
+    lies below its last row: with one text artist for many rows, matplotlib 3.11 set them 7 pt
+    apart from the font's metrics while the page reserved 10.5, so the rows were cramped and a
+    gap opened below every table."""
+    from pypdf import PdfReader
+
+    from gaitlab.report.core import Report
+    rep = Report("spacing")
+    rep.add_table("S", ["row", "value"], [[f"r{i:02d}", f"v{i}"] for i in range(30)])
+    rep.add_text("S", "after the table")
+    path = rep.save_pdf(tmp_path / "r.pdf")
+    ys = {}
+
+    def visit(text, cm, tm, font, size):
+        t = text.strip()
+        if t:
+            ys.setdefault(t.split()[0], tm[5] * cm[3] + cm[5])
+    PdfReader(path).pages[0].extract_text(visitor_text=visit)
+    rows = np.array([ys[f"r{i:02d}"] for i in range(30)])
+    steps = -np.diff(rows)
+    print("row steps (pt):", np.round(steps[:3], 2), "gap to the text:", round(rows[-1] - ys["after"], 2))
+    assert np.allclose(steps, 10.5, atol=0.2)
+    assert 10.0 < rows[-1] - ys["after"] < 25.0
 
 
 def test_report_messages_are_whole_or_marked_cut():

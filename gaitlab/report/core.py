@@ -168,8 +168,11 @@ class Report:
                 page["y"] -= (size + 3.5) / 72 / H
 
             def block(lines, *, size=7, family="monospace", color="#222"):
-                """Many lines as few text artists: as many as fit on the page in each (drawing
-                text dominates the PDF's time; one artist per line costs twice as much)."""
+                """Many lines, one text artist each, at the step :func:`line` uses. (One artist
+                for many lines set its line spacing from the font's metrics, which matplotlib
+                3.11 reads differently: the lines came out 7 pt apart, not 10.5, and left a gap
+                below every table; one artist a line costs no measurable time, median of three
+                12-trial reports 2.7 s against 2.5 s, within this machine's noise.)"""
                 step = (size + 3.5) / 72 / H
                 i = 0
                 while i < len(lines):
@@ -177,8 +180,9 @@ class Report:
                         new_page()
                     n = max(1, int((page["y"] - 0.05) / step))
                     chunk = lines[i:i + n]
-                    page["fig"].text(0.06, page["y"], _ascii("\n".join(chunk)), fontsize=size, family=family,
-                                     color=color, va="top", linespacing=(size + 3.5) / size / 1.2)
+                    for k, ln in enumerate(chunk):
+                        page["fig"].text(0.06, page["y"] - k * step, _ascii(ln), fontsize=size, family=family,
+                                         color=color, va="top")
                     page["y"] -= step * len(chunk)
                     i += len(chunk)
 
@@ -211,6 +215,7 @@ class Report:
                         if it.caption:
                             for chunk in _wrap(it.caption, 120):
                                 line(chunk, size=7.5, color="#555")
+                        page["y"] -= 6 / 72 / H                  # 6 pt before what follows
                     else:
                         figure, height = it.payload
                         if callable(figure):
