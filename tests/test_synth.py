@@ -558,7 +558,8 @@ def test_walker_frontal_wbam_like_a_persons(wbam_person_and_walker):
     "SCoRE over the walk had put them 46 mm too lateral, outside the ASIS, which made the "
     "subject's transverse range 0.022–0.025. Branch s27-swing's minimum-effort swing makes each "
     "leg's transverse momentum the subject's (0.020) but the total 0.60–0.66× (swing alone) or "
-    "0.40–0.44× (its whole package) of the subject's: the legs and arms cancel more"))
+    "0.40–0.44× (its whole package) of the subject's: the legs and arms cancel more (0.84–0.88 "
+    "with stop 28's 2 cm heel slide, which breaks seven tests: see the sagittal test's reason)"))
 def test_walker_transverse_wbam_like_a_persons(wbam_person_and_walker):
     """As the test above, for the transverse range."""
     ratio = _walker_over_person(wbam_person_and_walker, 2)
@@ -579,7 +580,10 @@ def test_walker_transverse_wbam_like_a_persons(wbam_person_and_walker):
     "one after heel strike (0.023–0.042 against 0.006–0.024) and the trailing one in pre-swing. "
     "The walker's foot stops before it lands (rest to rest); landed moving, as the subject's heel "
     "does (0.32–0.64 m/s, 8–15 mm in the next 100 ms), by a 5 cm rolling heel and a 0.5 cm slide, "
-    "the branch's total is 1.56×; with a 1.5 cm slide 1.04–1.09× (its README)"))
+    "the branch's total is 1.56×; with a 1.5 cm slide 1.04–1.09× (its README). Stop 28: with a 2 cm "
+    "slide and an earlier heel rise (TOE_ROLL_RATE 1.0) all three ratios are a person's (1.25, "
+    "frontal 0.77, transverse 0.88) but seven tests break: the slide is a transient the 10 Hz "
+    "filter removes (WBAM ranges −10 %, hip peaks −11.5 %), and no person's heel slides 2 cm"))
 def test_walker_sagittal_wbam_like_a_persons(wbam_person_and_walker):
     """As the frontal test, for the sagittal range."""
     ratio = _walker_over_person(wbam_person_and_walker, 1)
