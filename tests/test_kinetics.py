@@ -241,7 +241,9 @@ def test_body_mass_of_the_qualisys_walker_by_two_routes(data):
     assumption with it, the linear momentum balance Σ Fz = M (a_z + g) over every frame whose
     ground contact was measured, with the COM's acceleration from the full-body model (its
     mass fractions, not its mass), gives 66.9 kg. The two agree within 1 % (measured 0.15 %;
-    on the synthetic walks, where the truth is known, the routes are −0.1 % and +0.2 % off)."""
+    on the synthetic walks, where the truth is known, the routes are −0.1 % and +0.2 % off).
+    Frame by frame the same balance, Fz/M − (a_z + g), is closer with the steps' mass: RMS
+    0.32 m/s² against 0.73 with the stride's (its mean 0.01 against 0.65)."""
     from gaitlab.balance import angular_momentum
     t = gaitlab.read_trial(data / "c3d" / "other" / "Qualisys.c3d")
     assert t.subject.mass is None
@@ -261,6 +263,10 @@ def test_body_mass_of_the_qualisys_walker_by_two_routes(data):
     print(f"steps {jl.body_mass:.2f} kg, momentum balance {momentum:.2f} kg, the left stride {stride:.2f} kg")
     assert abs(jl.body_mass / momentum - 1) < 0.01
     assert stride / momentum - 1 < -0.05
+    az = am.com_acc[valid, 2] + 9.81
+    rms = {m: float(np.sqrt(np.mean((fz[valid] / m - az) ** 2))) for m in (jl.body_mass, stride)}
+    print("vertical momentum balance RMS (m/s²): steps", round(rms[jl.body_mass], 2), "stride", round(rms[stride], 2))
+    assert rms[jl.body_mass] < 0.5 * rms[stride]
 
 
 @pytest.mark.shared_data
