@@ -378,7 +378,7 @@ def test_plate_origin_convention_by_the_momentum_balance(data, monkeypatch):
     momentum balance against the plates, and the top-down against the bottom-up hip moments,
     are all closer with the negation than with the vector as stored (measured 0.315 against
     0.351 N·m/kg RMS; hips 0.308/0.315 against 0.344/0.347, per kg of the 66.8 kg the plates
-    give since stop 28; 0.335 against 0.377 per kg of the 62.6 kg of the stride rule before)."""
+    give since stop 27; 0.335 against 0.377 per kg of the 62.6 kg of the stride rule before)."""
     import gaitlab.io.c3d as c3d
     from gaitlab.joints import joint_centres
     from gaitlab.signal import filtered_markers

@@ -165,7 +165,7 @@ def test_walking_hip_centres_lie_medial_of_the_asis(data, monkeypatch):
     identities agree that the regression's hips are the better ones: the momentum balance of
     the whole body against the plates, and the top-down against the bottom-up hip moments, are
     both closer with them than with SCoRE's (measured 0.315 against 0.333 N·m/kg RMS; 0.308 and
-    0.315 against 0.330 and 0.338, per kg of the 66.8 kg the plates give since stop 28)."""
+    0.315 against 0.330 and 0.338, per kg of the 66.8 kg the plates give since stop 27)."""
     import gaitlab
     import gaitlab.body
     t = gaitlab.read_trial(data / "c3d" / "other" / "Qualisys.c3d")

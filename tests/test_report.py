@@ -81,7 +81,7 @@ def test_pdf_pages_and_text(results):
 def test_pdf_tables_wrap_long_cells_instead_of_cutting_them():
     """A PDF table's cell longer than its column goes on over further lines of its row: every
     word of every cell is printed, no line is wider than the page's table width, and the other
-    columns stay aligned (before stop 28 each cell was cut at 28 characters: the report's
+    columns stay aligned (before stop 27 each cell was cut at 28 characters: the report's
     quality table lost the end of every message)."""
     from gaitlab.report.core import PDF_TABLE_CHARS, _table_lines
     why = ("hip_l: SCoRE over this trial lies 56 mm from the harrington regression, more than the "

@@ -145,7 +145,7 @@ def test_walks_strike_the_plates_cleanly(overground):
     that plate, at least 5 cm inside its ends (the foot's outline lies a few centimetres
     beyond the markers: the toe tip ~2 cm ahead of the hallux marker). The walks run at the
     subject's speed ± 0.05 m/s from start lines moved so that their heels land on the middle
-    plate as at the layout's stride. From one start for all (before stop 28) a marker of walk01
+    plate as at the layout's stride. From one start for all (before stop 27) a marker of walk01
     and of walk03 lay 5–8 mm beyond a plate's end while that foot loaded it (walk03's COP came
     within 15 mm of the end). Measured (seed 1): the markers stay 69–95 mm inside."""
     meta = _meta(overground)
@@ -336,7 +336,7 @@ def _sagittal_angles(z, side: str):
     "walker's at 30 %). A walker built on those (branch proto/walker-people-swing) passes this "
     "test (7.3°, 11°) only by walking crouched: its knee is at 18–24° from 10 to 40 % of the "
     "cycle and 41° at 50 % (Schwartz 2008 means: 19…6° and 12°), its thigh never extends past "
-    "vertical (people's reaches ~18°), and it halves the sagittal WBAM range. Stop 28, the "
+    "vertical (people's reaches ~18°), and it halves the sagittal WBAM range. Stop 27, the "
     "walker at the Qualisys subject's speed, cadence and height against that subject: its "
     "leading ankle lands 0.34 m ahead of its hip (the subject's 0.26–0.31) because its hips sit "
     "back: its COM is 26 mm ahead of the hip centres' midpoint at heel strike and 25 mm over the "
@@ -559,7 +559,7 @@ def test_walker_frontal_wbam_like_a_persons(wbam_person_and_walker):
     "subject's transverse range 0.022–0.025. Branch s27-swing's minimum-effort swing makes each "
     "leg's transverse momentum the subject's (0.020) but the total 0.60–0.66× (swing alone) or "
     "0.40–0.44× (its whole package) of the subject's: the legs and arms cancel more (0.84–0.88 "
-    "with stop 28's 2 cm heel slide, which breaks seven tests: see the sagittal test's reason)"))
+    "with stop 27's 2 cm heel slide, which breaks seven tests: see the sagittal test's reason)"))
 def test_walker_transverse_wbam_like_a_persons(wbam_person_and_walker):
     """As the test above, for the transverse range."""
     ratio = _walker_over_person(wbam_person_and_walker, 2)
@@ -580,7 +580,7 @@ def test_walker_transverse_wbam_like_a_persons(wbam_person_and_walker):
     "one after heel strike (0.023–0.042 against 0.006–0.024) and the trailing one in pre-swing. "
     "The walker's foot stops before it lands (rest to rest); landed moving, as the subject's heel "
     "does (0.32–0.64 m/s, 8–15 mm in the next 100 ms), by a 5 cm rolling heel and a 0.5 cm slide, "
-    "the branch's total is 1.56×; with a 1.5 cm slide 1.04–1.09× (its README). Stop 28: with a 2 cm "
+    "the branch's total is 1.56×; with a 1.5 cm slide 1.04–1.09× (its README). Stop 27: with a 2 cm "
     "slide and an earlier heel rise (TOE_ROLL_RATE 1.0) all three ratios are a person's (1.25, "
     "frontal 0.77, transverse 0.88) but seven tests break: the slide is a transient the 10 Hz "
     "filter removes (WBAM ranges −10 %, hip peaks −11.5 %), and no person's heel slides 2 cm"))
