@@ -616,7 +616,11 @@ def _truth_moment_cycles(z, meta, joint: str, side: str, percent: np.ndarray) ->
     "at 0.35; the walker of branch proto/walker-people-swing reaches 0.35 / 0.78 / 0.82. Branch "
     "s27-swing passes (0.86 / 0.94 / 0.80) with a minimum-effort swing, double-support forces "
     "pointed at one point above the COM and a slower roll-off, and breaks five other tests "
-    "(prototypes/s27_swing/README.md there)"))
+    "(prototypes/s27_swing/README.md there). Stop 27: the walker's forefoot lever is too long: its "
+    "MTP joint lies 0.60 of the foot's length ahead of the ankle (0.160 m at 1.75 m), the Qualisys "
+    "subject's metatarsal heads 0.106–0.109 m (0.117 m scaled to 1.75 m; foot anthropometry ~0.45). "
+    "At 0.48 the ankle band reaches 0.80–0.82, but the stance knee at 40/50 % of the cycle "
+    "crouches to 17–22/23–27° (people ~6/12°) and the peak Fz rises to 1.47–1.54 BW"))
 def test_walker_moments_look_like_walking(overground, schwartz_free):
     """The walker's exact sagittal hip, knee and ankle moments, mean over its cycles per side,
     lie within the Schwartz et al. (2008) free-speed band (real, ``data/norms``) widened by
