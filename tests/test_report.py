@@ -132,6 +132,20 @@ def test_pdf_table_rows_are_evenly_spaced(tmp_path):
     assert 10.0 < rows[-1] - ys["after"] < 25.0
 
 
+def test_centre_methods_legend_names_only_the_methods_present():
+    """The legend under the per-trial table of joint-centre methods explains the methods the
+    table shows and no others (it once named a rejected SCoRE "56 mm off", the Qualisys walk's
+    figure, under every session's table, gait-raw's Davis regression included)."""
+    from gaitlab.report.build import _centre_methods_legend
+    davis = _centre_methods_legend({"davis_regression"})
+    assert davis == "davis_regression = pelvis regression"
+    both = _centre_methods_legend({"harrington (SCoRE 56 mm off)", "harrington (SCoRE 59 mm off)", "score"})
+    assert both.startswith("score = SCoRE over the trial's own motion; harrington = pelvis regression; ")
+    assert "(SCoRE N mm off)" in both and "30 mm allowed" in both and "56" not in both
+    assert "acromion" not in both
+    assert _centre_methods_legend({"acromion_offset"}) == "acromion_offset = 35 mm below the acromion marker"
+
+
 def test_report_messages_are_whole_or_marked_cut():
     from gaitlab.report.build import MESSAGE_CHARS, _brief
     text = "word " * 50

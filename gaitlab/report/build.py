@@ -37,6 +37,28 @@ QUALITY_RULES = [
 
 
 
+def _centre_methods_legend(methods: set) -> str:
+    """What each joint-centre method in ``methods`` (as the manifest writes them) means, only
+    those present: the report's legend for its per-trial table of centres."""
+    from ..body import HJC_SCORE_MAX_OFFSET, SHOULDER_BELOW_ACROMION, score_rejected
+    base = {m.split(" (")[0] for m in methods}
+    out = []
+    if "score" in base:
+        out.append("score = SCoRE over the trial's own motion")
+    regs = sorted(b for b in base if b in ("harrington", "davis_regression"))
+    if regs:
+        out.append(f"{', '.join(regs)} = pelvis regression{'s' if len(regs) > 1 else ''}")
+    if "acromion_offset" in base:
+        out.append(f"acromion_offset = {SHOULDER_BELOW_ACROMION * 1e3:.0f} mm below the acromion marker")
+    if any(score_rejected(m) for m in methods):
+        out.append(f"(SCoRE N mm off): SCoRE over the trial lay N mm from the regression, more than the "
+                   f"{HJC_SCORE_MAX_OFFSET * 1e3:.0f} mm allowed (walking fixes a hip poorly along its flexion "
+                   "axis), and was not used")
+    known = {"score", "harrington", "davis_regression", "acromion_offset"}
+    out += [f"{b} (see the manifest)" for b in sorted(base - known)]
+    return "; ".join(out)
+
+
 #: the longest message a report's table shows whole; a longer one is cut at a word, with "…"
 MESSAGE_CHARS = 600
 
@@ -564,11 +586,7 @@ def build_report(session_out: str | os.PathLike, *, norms: str | os.PathLike | N
     if how:
         rep.add_table(Q, ["trial", "hip left", "hip right", "shoulder left", "shoulder right"], how,
                       caption="How each trial's hip and shoulder centres were found where not from the "
-                              "session calibration: score = SCoRE over the trial's own motion; harrington, "
-                              "davis_regression = pelvis regressions; acromion_offset = 35 mm below the "
-                              "acromion marker; harrington (SCoRE 56 mm off): SCoRE over the trial was that far "
-                              "from the regression, more than the 30 mm allowed (walking fixes a hip poorly "
-                              "along its flexion axis), and was not used.")
+                              f"session calibration: {_centre_methods_legend({m for r in how for m in r[1:] if m})}.")
     if cal.get("film_to_foot"):
         rep.add_table(Q, ["film", "residual (mm)", "angle (deg)"],
                       [[s, 1e3 * f["residual_m"], f["angle_deg"]] for s, f in cal["film_to_foot"].items()],
