@@ -146,6 +146,21 @@ def test_centre_methods_legend_names_only_the_methods_present():
     assert _centre_methods_legend({"acromion_offset"}) == "acromion_offset = 35 mm below the acromion marker"
 
 
+@pytest.mark.shared_data
+def test_balance_caption_only_over_placement_rows(results, data, tmp_path):
+    """The balance table's caption (seed 003's placement norms) stands under it only when the
+    table has placement rows: the synthetic session's whole-body model has them; gait-raw's
+    lower-body model has RCOF and margins but no placements, and no caption about them."""
+    _, session_out = results
+    assert main(["report", str(session_out)]) == 0
+    assert "Placement rows are per leading foot" in (session_out / "report.html").read_text(encoding="utf-8")
+    [r] = run(data / "c3d" / "plugin_gait" / "gait-raw.c3d", tmp_path / "out")
+    assert main(["report", str(r.out)]) == 0
+    html = (r.out / "report.html").read_text(encoding="utf-8")
+    assert "peak rcof loading" in html and "placement limit" not in html
+    assert "Placement rows are per leading foot" not in html
+
+
 def test_report_messages_are_whole_or_marked_cut():
     from gaitlab.report.build import MESSAGE_CHARS, _brief
     text = "word " * 50

@@ -661,9 +661,11 @@ def build_report(session_out: str | os.PathLike, *, norms: str | os.PathLike | N
     rows = [[m.replace("_", " "), units.get(m, ""), _mean_sd(by.get((m, "left"), [])), _mean_sd(by.get((m, "right"), []))]
             for m in bal if by.get((m, "left")) or by.get((m, "right"))]
     if rows:
+        placed = any(r[0].startswith("placement") for r in rows)
         rep.add_table(B, ["measure", "unit", "left", "right"], rows,
                       caption="Placement rows are per leading foot; seed 003's healthy subjects: sagittal limit "
-                              "42.8 ± 6.1 % of stride, placement 49.4 ± 4.0 %, frontal limit 65.3 ± 11.5 % of step width.")
+                              "42.8 ± 6.1 % of stride, placement 49.4 ± 4.0 %, frontal limit 65.3 ± 11.5 % of step "
+                              "width." if placed else "")
     ev = [[r["trial"], r["side"], r["metric"].replace("_", " "), _f(r["value"]), r["unit"]] for r in metrics
           if r["metric"].startswith(("recovery_cycles", "slip_distance", "peak_slip_velocity", "rcof_steps_at_risk",
                                       "slip_phase_"))]
