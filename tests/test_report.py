@@ -147,10 +147,19 @@ def test_centre_methods_legend_names_only_the_methods_present():
 
 
 @pytest.mark.shared_data
-def test_balance_caption_only_over_placement_rows(results, data, tmp_path):
-    """The balance table's caption (seed 003's placement norms) stands under it only when the
-    table has placement rows: the synthetic session's whole-body model has them; gait-raw's
-    lower-body model has RCOF and margins but no placements, and no caption about them."""
+def test_lower_body_report_says_what_its_model_lacks(results, data, tmp_path):
+    """gait-raw's report, through the Plug-in-Gait-like lower-body model, shows what that model
+    lacks as absent, not as data. The balance table's caption (seed 003's placement norms)
+    stands under it only when the table has placement rows: the synthetic session's whole-body
+    model has them; gait-raw's has RCOF and margins but no placements, and no caption about
+    them. Its ankle has no inversion (the foot takes the shank's y axis), so that panel says so
+    instead of plotting rounding at the 1e-15 scale."""
+    from pypdf import PdfReader
+
+    from gaitlab.report.build import _identically_zero
+    assert _identically_zero({("a", "left"): np.full((2, 101), 1e-15), ("a", "right"): np.zeros((1, 101))}, "a")
+    assert not _identically_zero({("a", "left"): np.full((2, 101), 1e-3)}, "a")
+    assert not _identically_zero({}, "a")
     _, session_out = results
     assert main(["report", str(session_out)]) == 0
     assert "Placement rows are per leading foot" in (session_out / "report.html").read_text(encoding="utf-8")
@@ -159,6 +168,8 @@ def test_balance_caption_only_over_placement_rows(results, data, tmp_path):
     html = (r.out / "report.html").read_text(encoding="utf-8")
     assert "peak rcof loading" in html and "placement limit" not in html
     assert "Placement rows are per leading foot" not in html
+    text = " ".join(" ".join(p.extract_text().split()) for p in PdfReader(r.out / "report.pdf").pages)
+    assert text.count("0 by this body model") == 1                # the ankle's frontal panel only
 
 
 def test_report_messages_are_whole_or_marked_cut():

@@ -280,6 +280,17 @@ def _mean_sd_curves(ax, curves, var: str) -> None:
     ax.axhline(0, color="#888", lw=0.5)
 
 
+#: a curve whose every value is smaller than this (deg, N·m/kg, W/kg) is zero by construction
+ZERO_CURVE = 1e-9
+
+
+def _identically_zero(curves, var: str) -> bool:
+    """Whether every side's cycles of ``var`` are zero to rounding (and there are some)."""
+    cs = [curves.get((var, side)) for side, _ in SIDES]
+    cs = [np.asarray(c, float) for c in cs if c is not None and len(c)]
+    return bool(cs) and all(np.nanmax(np.abs(c)) < ZERO_CURVE for c in cs if np.isfinite(c).any())
+
+
 def _grid_figure(curves, rows, kind: str, unit: str, norms, *, power: bool = False):
     present = [j for j in rows if any((f"{j}_{kind}_{p}", s) in curves for p in PLANES for s, _ in SIDES)]
     if power:
@@ -292,9 +303,17 @@ def _grid_figure(curves, rows, kind: str, unit: str, norms, *, power: bool = Fal
     height = 1.9 * nrow + 0.6
 
     def draw(ax, var, band, bottom):
-        if band is not None:
-            ax.fill_between(band[0], band[1], band[2], color="#bbb", alpha=0.5, lw=0, label="norm")
-        _mean_sd_curves(ax, curves, var)
+        if _identically_zero(curves, var):
+            # a rotation the body model does not have (Plug-in Gait's foot takes the shank's y
+            # axis: no ankle inversion): zero to rounding, whose 1e-15 scale would look like data
+            ax.text(0.5, 0.5, "0 by this body model\n(it has no such rotation)", transform=ax.transAxes,
+                    ha="center", va="center", fontsize=7, color="#666")
+            ax.set_ylim(-1, 1)
+            ax.axhline(0, color="#888", lw=0.5)
+        else:
+            if band is not None:
+                ax.fill_between(band[0], band[1], band[2], color="#bbb", alpha=0.5, lw=0, label="norm")
+            _mean_sd_curves(ax, curves, var)
         _style(ax, xlabels=bottom)
         if bottom:
             ax.set_xlabel("% gait cycle", fontsize=7)
