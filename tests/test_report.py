@@ -104,6 +104,8 @@ def test_pdf_tables_wrap_long_cells_instead_of_cutting_them():
             printed = "".join(ln[starts[k]:starts[k + 1]] for ln in lines)
             assert printed.replace(" ", "") == text.replace(" ", ""), (k, printed)
     assert len(rows[0]) > 1 and len(rows[1]) > 1   # the long cells took more lines
+    assert _table_lines([], []) == ([], [])
+    assert all(len(ln) <= PDF_TABLE_CHARS for ln in _table_lines(["a"], [["x" * 300]])[1])   # one long word
 
 
 def test_pdf_table_rows_are_evenly_spaced(tmp_path):

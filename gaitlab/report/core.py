@@ -346,6 +346,8 @@ def _table_lines(cols: list[str], cells: list[list[str]], *, chars: int = PDF_TA
     is cut off."""
     import textwrap
     n = len(cols)
+    if not n:
+        return [], []
     natural = [max([len(cols[k])] + [len(r[k]) for r in cells if k < len(r)]) for k in range(n)]
     width = [max(1, min(column, w)) for w in natural]
     spare = chars - sum(width) - 2 * (n - 1)
