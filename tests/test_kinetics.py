@@ -271,10 +271,15 @@ def test_body_mass_of_the_qualisys_walker_by_two_routes(data):
 
 @pytest.mark.shared_data
 def test_plugin_gait_moments_and_powers(data):
-    """gait-raw.c3d (no mass: estimated from its two plates over the left stride) against the
-    Plug-in Gait moments (per kg ×1000 under "Nmm") and powers (W/kg, z) in gait-pig.c3d over each
-    plate-measured cycle: sagittal moments and powers correlate at r ≥ 0.9 at the ankle and ≥ 0.8
-    at knee and hip, per side (issue). Figures in the note."""
+    """gait-raw.c3d (no mass: estimated from the one step that stood wholly on its two plates,
+    61.5 kg) against the Plug-in Gait moments (per kg ×1000 under "Nmm") and powers (W/kg, z)
+    in gait-pig.c3d over each plate-measured cycle: sagittal moments and powers correlate at
+    r ≥ 0.9 at the ankle and ≥ 0.8 at knee and hip, per side (issue). The ankle's, which the
+    ground reaction's lever about the ankle centre dominates, also agrees in size: our curve per
+    kg is Plug-in Gait's times a least-squares scale within 8 % of 1 (the allowance for the two
+    models' ankle centres and feet; measured 1.06/1.04 left/right). Per kg it carries the body
+    mass: with the 58.4 kg the left stride gave (its right foot 120 ms off the plates) the
+    scales were 1.12/1.10."""
     raw = gaitlab.read_trial(data / "c3d" / "plugin_gait" / "gait-raw.c3d")
     pig = gaitlab.read_trial(data / "c3d" / "plugin_gait" / "gait-pig.c3d")
     fm = filtered_markers(raw)
@@ -293,6 +298,11 @@ def test_plugin_gait_moments_and_powers(data):
             ref = np.interp(jl.time, tp, pig.extras[f"{S}{J}Moment"].values[:, 0] / 1000.0)
             ok = sel & np.isfinite(ref)
             r = np.corrcoef(jl.moments[(joint, side)][ok, 0], ref[ok])[0, 1]
+            if joint == "ankle":
+                m = jl.moments[(joint, side)][ok, 0]
+                scale = float(np.sum(m * ref[ok]) / np.sum(ref[ok] ** 2))
+                print(f"{side} ankle: ours = {scale:.3f} x Plug-in Gait's")
+                assert abs(scale - 1) < 0.08, (side, scale)
             refp = np.interp(jl.time, tp, pig.extras[f"{S}{J}Power"].values[:, 2])
             okp = sel & np.isfinite(refp)
             rp = np.corrcoef(jl.powers[(joint, side)][okp], refp[okp])[0, 1]
