@@ -433,6 +433,11 @@ def schwartz_free(data) -> dict:
     return json.loads((data / "norms" / "Schwartz2008.json").read_text())["Schwartz2008"]["Free"]
 
 
+#: the kinematics' cut-off (Hz) the Qualisys subject is measured at (the pipeline's default);
+#: the walker's exact angular momentum is low-passed at it too before the two are compared
+PERSON_CUTOFF_HZ = 6.0
+
+
 @pytest.fixture(scope="module")
 def qualisys_body(data):
     """c3d.org's Qualisys sample through the pipeline to its IOR full-body model: (wrenches,
@@ -446,7 +451,7 @@ def qualisys_body(data):
     from gaitlab.signal import filtered_markers
     from gaitlab.tracking import segment_poses
     t = gaitlab.read_trial(data / "c3d" / "other" / "Qualisys.c3d")
-    fm = filtered_markers(t)
+    fm = filtered_markers(t, cutoff_hz=PERSON_CUTOFF_HZ)
     w = wrenches(t, fm)
     g = gait_events(t, fm, w)
     return w, g, joint_loads(t, fm, joint_centres(t, fm, segment_poses(t, fm)), w, g)
@@ -494,8 +499,13 @@ def wbam_person_and_walker(qualisys_body):
     """Per-plane WBAM ranges (normalised by M·V·h_COM, Herr & Popovic 2008) of the subject of
     c3d.org's Qualisys sample, through the pipeline's IOR full-body model, one cycle a side
     (heel strike to heel strike), and of the walker at that subject's speed and cadence, scaled
-    to the subject's mean COM height, over one stride; with the walker's H per segment group."""
+    to the subject's mean COM height, over one stride; with the walker's H per segment group.
+    The walker's H is low-passed as the subject's markers are (:data:`PERSON_CUTOFF_HZ`, over
+    its periodic stride repeated), so that like is compared with like: the filter takes part of
+    a person's range too (the subject's sagittal range is 0.0497 at 6 Hz, 0.0545 at 10 and 0.0600
+    at 20 Hz, noise included), and 6 Hz takes 7 % of the walker's (0.151 → 0.144)."""
     from gaitlab.balance import angular_momentum
+    from gaitlab.signal import lowpass
     from gaitlab.synth.walker import WalkerParams, generate_walk
     w, g, jl = qualisys_body
     am = angular_momentum(jl.states)
@@ -520,8 +530,13 @@ def wbam_person_and_walker(qualisys_body):
     legs = ("thigh", "shank", "foot", "toes")
     groups = {"swing+stance legs": [k for k in wk.dyn.H_seg if k.split("_")[0] in legs],
               "trunk+head": ["trunk", "head"]}
-    parts = {g_: sum(wk.dyn.H_seg[k] for k in ks) / norm for g_, ks in groups.items()}
-    out = {"person": np.array(person), "walker": np.ptp(wk.dyn.H, axis=0) / norm,
+    n = len(wk.t)
+
+    def filtered(h):                          # the middle of five repeats of the periodic stride
+        return lowpass(np.tile(h, (5, 1)), rate=500.0, cutoff=PERSON_CUTOFF_HZ)[2 * n:3 * n]
+    parts = {g_: filtered(sum(wk.dyn.H_seg[k] for k in ks) / norm) for g_, ks in groups.items()}
+    out = {"person": np.array(person), "walker": np.ptp(filtered(wk.dyn.H / norm), axis=0),
+           "walker_exact": np.ptp(wk.dyn.H, axis=0) / norm,
            "walker_parts": {g_: np.ptp(v, axis=0) for g_, v in parts.items()},
            "speed": V, "cadence": cadence, "height": p.height}
     print({k: np.round(v, 4) if isinstance(v, np.ndarray) else v for k, v in out.items()})
@@ -540,8 +555,9 @@ def _walker_over_person(r: dict, plane: int) -> np.ndarray:
 def test_walker_frontal_wbam_like_a_persons(wbam_person_and_walker):
     """The walker's frontal WBAM range within a factor of 1.5 of a person's: the subject of
     c3d.org's Qualisys sample (measured 0.055 M·V·h_COM both sides), the walker at that subject's
-    1.45 m/s and 125 steps/min, scaled to the subject's COM height (1.60 m tall; measured 0.056,
-    1.01–1.02 of the subject's). The factor allows for one subject and one stride a side,
+    1.45 m/s and 125 steps/min, scaled to the subject's COM height (1.60 m tall), its H low-passed
+    at the subject's 6 Hz (measured 0.052, 0.94 of the subject's; exact 0.055, 1.01–1.02 before
+    stop 27 compared like with like). The factor allows for one subject and one stride a side,
     measured through the pipeline's own model, against one walker's style; it separates a
     person's size from what the walker had before its trunk and head moved as that subject's did
     (about 0.6 of the subject's)."""
@@ -551,12 +567,14 @@ def test_walker_frontal_wbam_like_a_persons(wbam_person_and_walker):
 
 @pytest.mark.shared_data
 @pytest.mark.xfail(strict=True, reason=(
-    "the walker's transverse WBAM range is 1.52–1.67× the subject's (0.030 against 0.018–0.020 of "
+    "the walker's transverse WBAM range is 1.43–1.57× the subject's (0.028 low-passed at the "
+    "subject's 6 Hz, 0.030 exact, against 0.018–0.020 of "
     "M·V·h_COM; the test above's conditions): each of its legs carries 1.4× the subject's "
     "transverse momentum (0.033 against 0.022–0.023). It was inside (1.20–1.37) until the "
     "subject's hip centres came from the Harrington regression (gaitlab.body.HJC_SCORE_MAX_OFFSET): "
     "SCoRE over the walk had put them 46 mm too lateral, outside the ASIS, which made the "
-    "subject's transverse range 0.022–0.025. Branch s27-swing's minimum-effort swing makes each "
+    "subject's transverse range 0.022–0.025. Branch s27-swing's minimum-effort swing (its figures "
+    "exact against the filtered subject) makes each "
     "leg's transverse momentum the subject's (0.020) but the total 0.60–0.66× (swing alone) or "
     "0.40–0.44× (its whole package) of the subject's: the legs and arms cancel more (0.84–0.88 "
     "with stop 27's 2 cm heel slide, which breaks seven tests: see the sagittal test's reason)"))
@@ -568,7 +586,8 @@ def test_walker_transverse_wbam_like_a_persons(wbam_person_and_walker):
 
 @pytest.mark.shared_data
 @pytest.mark.xfail(strict=True, reason=(
-    "the walker's sagittal WBAM range is 3.1× the subject's (0.151 against 0.050 of M·V·h_COM): "
+    "the walker's sagittal WBAM range is 2.95× the subject's (0.147 low-passed at the subject's "
+    "6 Hz, 0.154 exact, against 0.050 of M·V·h_COM; 3.1× exact against filtered before stop 27): "
     "its two legs' momenta do not cancel as a person's do. 10 % of the cycle after its toe off "
     "the walker's swing leg carries 1.75× the subject's sagittal momentum (−0.126 against −0.072) "
     "and by 20 % it has lost two thirds of it (the subject's still −0.070): the walker's swing "
