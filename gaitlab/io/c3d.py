@@ -619,7 +619,8 @@ def _post_checks(trial: Trial, problems: list[Problem]) -> None:
     if trial.subject.mass is None:
         problems.append(Problem("missing_body_mass", "warning" if trial.force_plates else "info",
                                 "no body mass in the file: give it in session.toml or with --mass "
-                                "(else it is estimated from the plates and reported so)"))
+                                "(else it is estimated from the steps that stand wholly on the plates, "
+                                "and reported so)"))
 
 
 def _build(path, *, name, kind, vertical, forward, threshold, zero_baseline=True) -> Trial:
