@@ -503,7 +503,7 @@ def wbam_person_and_walker(qualisys_body):
     The walker's H is low-passed as the subject's markers are (:data:`PERSON_CUTOFF_HZ`, over
     its periodic stride repeated), so that like is compared with like: the filter takes part of
     a person's range too (the subject's sagittal range is 0.0497 at 6 Hz, 0.0545 at 10 and 0.0600
-    at 20 Hz, noise included), and 6 Hz takes 7 % of the walker's (0.151 → 0.144)."""
+    at 20 Hz, noise included), and 6 Hz takes 5 % of the walker's (0.154 → 0.147)."""
     from gaitlab.balance import angular_momentum
     from gaitlab.signal import lowpass
     from gaitlab.synth.walker import WalkerParams, generate_walk
