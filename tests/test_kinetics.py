@@ -72,13 +72,15 @@ def test_tree_newton_euler_equals_subtree_truth(truth):
 
 
 def _stages(path, *, cutoff_hz, mass=None, sex="female"):
+    """The trial at ``path`` (its subject's mass and sex replaced) through the stages up to
+    joint_loads: (joint loads, wrenches, gait events, the trial)."""
     t = gaitlab.read_trial(path)
     t = replace(t, subject=replace(t.subject, mass=mass, sex=sex))
     fm = filtered_markers(t)
     w = wrenches(t, fm)
     g = gait_events(t, fm, w)
     jc = joint_centres(t, fm, segment_poses(t, fm))
-    return joint_loads(t, fm, jc, w, g, cutoff_hz=cutoff_hz), w
+    return joint_loads(t, fm, jc, w, g, cutoff_hz=cutoff_hz), w, g, t
 
 
 def _stance_moments(jl, z, meta, cutoff):
@@ -125,7 +127,7 @@ def test_peak_moments_with_default_noise(session, truth):
     z, meta = truth
     mass = meta["subject"]["mass_kg"]
     cut = 10.0
-    jl, _ = _stages(session / "walk01.c3d", cutoff_hz=cut, mass=mass, sex=meta["subject"]["sex"])
+    jl, *_ = _stages(session / "walk01.c3d", cutoff_hz=cut, mass=mass, sex=meta["subject"]["sex"])
     assert len(jl.cycles_measured) == 3            # the three plate contacts
     moments = _stance_moments(jl, z, meta, cut)
     errs = {k: est.max() / band.max() - 1 for k, (est, true, band) in moments.items()}
@@ -137,7 +139,7 @@ def test_peak_moments_with_default_noise(session, truth):
         assert abs(raw[key]) < 0.05 and abs(errs[key]) < 0.05, (key, raw[key], errs[key])
     # the 6 Hz default: the stance curves follow the truth band-limited alike (r > 0.99, measured
     # ≥ 0.999; against the raw truth r is 0.990-0.999)
-    jl6, w6 = _stages(session / "walk01.c3d", cutoff_hz=None, mass=mass, sex=meta["subject"]["sex"])
+    jl6, w6, *_ = _stages(session / "walk01.c3d", cutoff_hz=None, mass=mass, sex=meta["subject"]["sex"])
     moments6 = _stance_moments(jl6, z, meta, w6.cutoff_hz)
     rs = {k: np.corrcoef(est, band)[0, 1] for k, (est, true, band) in moments6.items()}
     rs_raw = {k: np.corrcoef(est, true)[0, 1] for k, (est, true, band) in moments6.items()}
@@ -159,7 +161,7 @@ def test_body_mass_estimated_on_treadmill(tmp_path):
     (the split-belt treadmill carries every step) within 0.5 % and says so."""
     d = write_session(tmp_path, seed=4, treadmill=True, lab=LabConfig(n_walks=1), special_trials=False)
     meta = json.loads((d / "truth" / "truth.json").read_text())
-    jl, w = _stages(d / "walk01.c3d", cutoff_hz=None)
+    jl, w, *_ = _stages(d / "walk01.c3d", cutoff_hz=None)
     assert jl.mass_estimated and abs(jl.body_mass / meta["subject"]["mass_kg"] - 1) < 0.005
     rows = {r["metric"]: r["value"] for r in jl.metrics() if "side" not in r}
     assert rows["body_mass_estimated"] == 1.0
@@ -219,11 +221,10 @@ def test_body_mass_estimated_overground_from_the_steps_on_the_plates(session, tr
     from gaitlab.forceplates import estimate_body_mass
     z, meta = truth
     m = meta["subject"]["mass_kg"]
-    jl, w = _stages(session / "walk01.c3d", cutoff_hz=None)
+    jl, w, g, t = _stages(session / "walk01.c3d", cutoff_hz=None)
     print("estimated", round(jl.body_mass, 2), "truth", m, jl.mass_source)
     assert jl.mass_estimated and abs(jl.body_mass / m - 1) < 0.005
-    t = gaitlab.read_trial(session / "walk01.c3d")
-    assert len(w.measured_steps(gait_events(t, filtered_markers(t), w).events)) == 2
+    assert len(w.measured_steps(g.events)) == 2
     assert "2 step(s)" in jl.mass_source and jl.info()["body_mass_source"] == jl.mass_source
     plates = {c.plate: c for c in w.contacts if c.side == "left" and not c.flagged}
     stride = [plates[1].strike, plates[3].strike]
@@ -245,20 +246,16 @@ def test_body_mass_of_the_qualisys_walker_by_two_routes(data):
     Frame by frame the same balance, Fz/M − (a_z + g), is closer with the steps' mass: RMS
     0.32 m/s² against 0.73 with the stride's (its mean 0.01 against 0.65)."""
     from gaitlab.balance import angular_momentum
-    t = gaitlab.read_trial(data / "c3d" / "other" / "Qualisys.c3d")
-    assert t.subject.mass is None
-    fm = filtered_markers(t)
-    w = wrenches(t, fm)
-    g = gait_events(t, fm, w)
-    jc = joint_centres(t, fm, segment_poses(t, fm))
-    jl = joint_loads(t, fm, jc, w, g)
+    from gaitlab.forceplates import estimate_body_mass
+    path = data / "c3d" / "other" / "Qualisys.c3d"
+    assert gaitlab.read_trial(path).subject.mass is None
+    jl, w, g, t = _stages(path, cutoff_hz=None)
     steps = w.measured_steps(g.events)
     assert len(steps) == 1 and jl.mass_estimated
     am = angular_momentum(jl.states)
     valid = jl.valid["left"] & jl.valid["right"]
     fz = sum(np.nan_to_num(jl.ground[s][0][:, 2]) for s in ("left", "right"))
     momentum = fz[valid].sum() / (am.com_acc[valid, 2] + 9.81).sum()
-    from gaitlab.forceplates import estimate_body_mass
     stride = estimate_body_mass(t.force_plates, strikes=g.events.of("foot_strike", "left"))
     print(f"steps {jl.body_mass:.2f} kg, momentum balance {momentum:.2f} kg, the left stride {stride:.2f} kg")
     assert abs(jl.body_mass / momentum - 1) < 0.01
@@ -280,12 +277,8 @@ def test_plugin_gait_moments_and_powers(data):
     models' ankle centres and feet; measured 1.06/1.04 left/right). Per kg it carries the body
     mass: with the 58.4 kg the left stride gave (its right foot 120 ms off the plates) the
     scales were 1.12/1.10."""
-    raw = gaitlab.read_trial(data / "c3d" / "plugin_gait" / "gait-raw.c3d")
     pig = gaitlab.read_trial(data / "c3d" / "plugin_gait" / "gait-pig.c3d")
-    fm = filtered_markers(raw)
-    w = wrenches(raw, fm)
-    g = gait_events(raw, fm, w)
-    jl = joint_loads(raw, fm, joint_centres(raw, fm, segment_poses(raw, fm)), w, g, cutoff_hz=None)
+    jl, *_ = _stages(data / "c3d" / "plugin_gait" / "gait-raw.c3d", cutoff_hz=None)
     assert jl.mass_estimated and 50 < jl.body_mass < 70
     assert {s for s, *_ in jl.cycles_measured} == {"left", "right"}
     tp = pig.markers.time
