@@ -673,13 +673,15 @@ def _write_session(folder, *, seed, treadmill, params, lab, subject_id, session_
                        x_start=0.0)]
     pending = {}
     order = sorted(specs, key=lambda sp: -sp["strides"])
+
+    def exact_args(spec):              # _walk_exact's arguments for one trial
+        return (folder, spec["name"], spec["pw"], lab, layout, spec["strides"], spec["slip"], spec["pull"],
+                spec["films"], spec["x_start"])
     if pool is not None:
         # all but the shortest go to the workers; the shortest is computed here once the
         # standing trials are written, so that no core idles while the last trial is computed
         for spec in order[:-1]:
-            pending[spec["name"]] = pool.submit(_walk_exact, folder, spec["name"], spec["pw"], lab, layout,
-                                                spec["strides"], spec["slip"], spec["pull"], spec["films"],
-                                                spec["x_start"])
+            pending[spec["name"]] = pool.submit(_walk_exact, *exact_args(spec))
 
     # ---- static: standing still on plate 2 (both feet), 3 s
     def standing(name, kind, duration, films_fn=None):
@@ -761,8 +763,7 @@ def _write_session(folder, *, seed, treadmill, params, lab, subject_id, session_
 
     # ---- walks: exact states in worker processes (and here), noise here in a fixed order
     def exact(spec):
-        return _walk_exact(folder, spec["name"], spec["pw"], lab, layout, spec["strides"], spec["slip"],
-                           spec["pull"], spec["films"], spec["x_start"])
+        return _walk_exact(*exact_args(spec))
 
     done = {order[-1]["name"]: exact(order[-1])} if pool is not None else {}
 
