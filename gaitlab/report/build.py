@@ -36,7 +36,6 @@ QUALITY_RULES = [
 ]
 
 
-
 def _centre_methods_legend(methods: set) -> str:
     """What each joint-centre method in ``methods`` (as the manifest writes them) means, only
     those present: the report's legend for its per-trial table of centres."""
@@ -70,6 +69,7 @@ def _brief(text: str, limit: int = MESSAGE_CHARS) -> str:
         return text
     cut = text[:limit].rsplit(" ", 1)[0]
     return cut + " …"
+
 
 def verdict(metric: str, value: float) -> tuple[str, str] | None:
     """("ok" | "check" | "bad", why) for a data-quality metric, or None if it has no rule."""
@@ -288,7 +288,8 @@ def _identically_zero(curves, var: str) -> bool:
     """Whether every side's cycles of ``var`` are zero to rounding (and there are some)."""
     cs = [curves.get((var, side)) for side, _ in SIDES]
     cs = [np.asarray(c, float) for c in cs if c is not None and len(c)]
-    return bool(cs) and all(np.nanmax(np.abs(c)) < ZERO_CURVE for c in cs if np.isfinite(c).any())
+    cs = [c for c in cs if np.isfinite(c).any()]          # a side with no finite value says nothing
+    return bool(cs) and all(np.nanmax(np.abs(c)) < ZERO_CURVE for c in cs)
 
 
 def _grid_figure(curves, rows, kind: str, unit: str, norms, *, power: bool = False):
