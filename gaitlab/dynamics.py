@@ -413,8 +413,9 @@ def joint_loads(trial, filtered_markers, joint_centres, wrenches, gait_events, *
 
     Body mass from the subject, else estimated from the plates over the steps (foot strike to
     foot strike) that stood wholly on them (:meth:`gaitlab.forceplates.FootWrenches.measured_steps`;
-    said so in the notes). Moments per kg, internal, in the JCS (:func:`jcs_moment`); powers per kg; curves and
-    peak metrics only for cycles whose stance stood on one unflagged plate contact.
+    said so in ``mass_source``). Moments per kg, internal, in the JCS (:func:`jcs_moment`);
+    powers per kg; curves and peak metrics only for cycles whose stance stood on one unflagged
+    plate contact.
     """
     from .body import inertial_model
     from .forceplates import estimate_body_mass, foot_wrenches

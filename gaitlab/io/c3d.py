@@ -261,7 +261,7 @@ def transducer_origin(origin: np.ndarray, plate_type: int) -> tuple[np.ndarray, 
     positive z means the file holds the surface-centre → transducer vector (the manufacturer's
     sheet); the vector wanted is its negation, all three components, as ezc3d and Visual3D read
     it. The momentum balance of c3d.org's Qualisys walk, whose plates store z > 0, agrees
-    (``tests/test_c3d.py``): 0.335 N·m/kg RMS negated, 0.377 as stored."""
+    (``tests/test_c3d.py``): 0.315 N·m/kg RMS negated, 0.351 as stored."""
     if plate_type in (2, 3, 4) and origin[2] > 0:
         return -origin, True
     return origin, False
