@@ -543,12 +543,12 @@ def wbam_person_and_walker(qualisys_body):
     return out
 
 
-def _walker_over_person(r: dict, plane: int) -> np.ndarray:
-    """The walker's WBAM range in ``plane`` (0 frontal, 1 sagittal, 2 transverse) over each of the
-    person's two (one a side), printed."""
+def _assert_walker_like_a_person(r: dict, plane: int) -> None:
+    """The walker's WBAM range in ``plane`` (0 frontal, 1 sagittal, 2 transverse) within a factor
+    of 1.5 of each of the person's two (one a side), printed."""
     ratio = r["walker"][plane] / r["person"][:, plane]
     print(("frontal", "sagittal", "transverse")[plane], "walker / person", np.round(ratio, 2), r["walker_parts"])
-    return ratio
+    assert ((ratio > 1 / 1.5) & (ratio < 1.5)).all(), ratio
 
 
 @pytest.mark.shared_data
@@ -561,8 +561,7 @@ def test_walker_frontal_wbam_like_a_persons(wbam_person_and_walker):
     measured through the pipeline's own model, against one walker's style; it separates a
     person's size from what the walker had before its trunk and head moved as that subject's did
     (about 0.6 of the subject's)."""
-    ratio = _walker_over_person(wbam_person_and_walker, 0)
-    assert ((ratio > 1 / 1.5) & (ratio < 1.5)).all(), ratio
+    _assert_walker_like_a_person(wbam_person_and_walker, 0)
 
 
 @pytest.mark.shared_data
@@ -580,8 +579,7 @@ def test_walker_frontal_wbam_like_a_persons(wbam_person_and_walker):
     "with stop 27's 2 cm heel slide, which breaks seven tests: see the sagittal test's reason)"))
 def test_walker_transverse_wbam_like_a_persons(wbam_person_and_walker):
     """As the test above, for the transverse range."""
-    ratio = _walker_over_person(wbam_person_and_walker, 2)
-    assert ((ratio > 1 / 1.5) & (ratio < 1.5)).all(), ratio
+    _assert_walker_like_a_person(wbam_person_and_walker, 2)
 
 
 @pytest.mark.shared_data
@@ -605,8 +603,7 @@ def test_walker_transverse_wbam_like_a_persons(wbam_person_and_walker):
     "filter removes (WBAM ranges −10 %, hip peaks −11.5 %), and no person's heel slides 2 cm"))
 def test_walker_sagittal_wbam_like_a_persons(wbam_person_and_walker):
     """As the frontal test, for the sagittal range."""
-    ratio = _walker_over_person(wbam_person_and_walker, 1)
-    assert ((ratio > 1 / 1.5) & (ratio < 1.5)).all(), ratio
+    _assert_walker_like_a_person(wbam_person_and_walker, 1)
 
 
 #: Plug-in Gait's names of the Schwartz et al. (2008) moment bands, per joint
