@@ -141,7 +141,7 @@ def test_overground_plates_carry_the_feet_on_them(overground):
 def test_walks_strike_the_plates_cleanly(overground):
     """Every plate contact of every overground walking trial is a clean strike, as a lab keeps a
     trial only when the whole foot lands on a plate: while a foot loads a plate, its heel and
-    hallux markers (the foot's back and front, exact positions from the truth's poses) lie over
+    hallux markers (the foot's back and front, the truth's exact positions) lie over
     that plate, at least 5 cm inside its ends (the foot's outline lies a few centimetres
     beyond the markers: the toe tip ~2 cm ahead of the hallux marker). The walks run at the
     subject's speed ± 0.05 m/s from start lines moved so that their heels land on the middle
@@ -149,16 +149,12 @@ def test_walks_strike_the_plates_cleanly(overground):
     and of walk03 lay 5–8 mm beyond a plate's end while that foot loaded it (walk03's COP came
     within 15 mm of the end). Measured (seed 1): the markers stay 69–95 mm inside."""
     meta = _meta(overground)
-    segs = meta["segments"]
     worst = np.inf
     for trial in ("walk01", "walk02", "walk03", "perturbation", "slip"):
         z = _truth(overground, trial)
+        labels = list(z["marker_labels"])
         for side in ("left", "right"):
-            pts = []
-            for label in (f"{side[0].upper()}HEE", f"{side[0].upper()}HLX"):
-                mk = meta["markers"][label]
-                k = segs.index(mk["segment"])
-                pts.append(z["origin"][:, k] + np.einsum("nij,j->ni", z["R"][:, k], mk["local"]))
+            pts = [z["markers_clean"][:, labels.index(f"{side[0].upper()}{m}")] for m in ("HEE", "HLX")]
             c, fz = z[f"foot_cop_{side}"], z[f"foot_force_{side}"][:, 2]
             for pl in meta["plates"]:
                 lo, hi = np.min(pl["corners"], axis=0), np.max(pl["corners"], axis=0)
