@@ -494,7 +494,9 @@ def test_upper_body_is_the_measured_one(schwartz_free, qualisys_body):
 def wbam_person_and_walker(qualisys_body):
     """Per-plane WBAM ranges (normalised by M·V·h_COM, Herr & Popovic 2008) of the subject of
     c3d.org's Qualisys sample, through the pipeline's IOR full-body model, one cycle a side
-    (heel strike to heel strike), and of the walker at that subject's speed and cadence, scaled
+    (heel strike to heel strike), and of the walker at that subject's speed, cadence and step
+    width (its ankle centres as far apart at heel strike as the subject's at successive strikes:
+    0.132 m; the walker's default 0.10 m between heel centres puts them 0.109 m apart), scaled
     to the subject's mean COM height, over one stride; with the walker's H per segment group.
     The walker's H is low-passed as the subject's markers are (:data:`PERSON_CUTOFF_HZ`, over
     its periodic stride repeated), so that like is compared with like: the filter takes part of
@@ -515,13 +517,18 @@ def wbam_person_and_walker(qualisys_body):
         speeds.append(V)
         com_z.append(hc)
     V, cadence, hc = float(np.mean(speeds)), 120.0 / float(np.mean(cycle_s)), float(np.mean(com_z))
+    # the subject's step width: the lateral distance of its ankle centres at successive strikes
+    strikes = sorted((x, s[0]) for s in ("left", "right") for x in g.events.of("foot_strike", s))
+    ankle_y = {s: (lambda x, s=s: np.interp(x, w.time, jl.states[f"foot_{s}"].proximal[:, 1])) for s in "lr"}
+    width = float(np.mean([abs(ankle_y[sb](b) - ankle_y[sa](a)) for (a, sa), (b, sb) in zip(strikes, strikes[1:])]))
 
-    def walk(height):
-        p = WalkerParams(speed=V, cadence=cadence, height=height)
+    def walk(height, step_width):
+        p = WalkerParams(speed=V, cadence=cadence, height=height, step_width=step_width)
         wk = generate_walk(p, duration=p.stride_time, rate=500.0)
-        return p, wk, wk.dyn.com.v[:, 2].mean()
-    _, _, h0 = walk(1.75)
-    p, wk, hw = walk(1.75 * hc / h0)
+        al, ar = (wk.kin.feet[s].ankle.v[0, 1] for s in ("left", "right"))
+        return p, wk, wk.dyn.com.v[:, 2].mean(), al - ar
+    _, _, h0, w0 = walk(1.75, 0.10)                  # its ankles are wider apart than its heels
+    p, wk, hw, wa = walk(1.75 * hc / h0, width - (w0 - 0.10))
     norm = p.mass * p.speed * hw
     legs = ("thigh", "shank", "foot", "toes")
     groups = {"swing+stance legs": [k for k in wk.dyn.H_seg if k.split("_")[0] in legs],
@@ -534,7 +541,7 @@ def wbam_person_and_walker(qualisys_body):
     out = {"person": np.array(person), "walker": np.ptp(filtered(wk.dyn.H / norm), axis=0),
            "walker_exact": np.ptp(wk.dyn.H, axis=0) / norm,
            "walker_parts": {g_: np.ptp(v, axis=0) for g_, v in parts.items()},
-           "speed": V, "cadence": cadence, "height": p.height}
+           "speed": V, "cadence": cadence, "height": p.height, "ankle_width": (width, wa)}
     print({k: np.round(v, 4) if isinstance(v, np.ndarray) else v for k, v in out.items()})
     return out
 
@@ -551,9 +558,10 @@ def _assert_walker_like_a_person(r: dict, plane: int) -> None:
 def test_walker_frontal_wbam_like_a_persons(wbam_person_and_walker):
     """The walker's frontal WBAM range within a factor of 1.5 of a person's: the subject of
     c3d.org's Qualisys sample (measured 0.055 M·V·h_COM both sides), the walker at that subject's
-    1.45 m/s and 125 steps/min, scaled to the subject's COM height (1.60 m tall), its H low-passed
-    at the subject's 6 Hz (measured 0.052, 0.94 of the subject's; exact 0.055, 1.01–1.02 before
-    stop 27 compared like with like). The factor allows for one subject and one stride a side,
+    1.45 m/s, 125 steps/min and 0.13 m step width, scaled to the subject's COM height (1.59 m
+    tall), its H low-passed at the subject's 6 Hz (measured 0.050, 0.91 of the subject's; 0.94 at
+    the walker's default step width; exact 0.055, 1.01–1.02, before stop 27 compared like with
+    like). The factor allows for one subject and one stride a side,
     measured through the pipeline's own model, against one walker's style; it separates a
     person's size from what the walker had before its trunk and head moved as that subject's did
     (about 0.6 of the subject's)."""
@@ -562,10 +570,17 @@ def test_walker_frontal_wbam_like_a_persons(wbam_person_and_walker):
 
 @pytest.mark.shared_data
 @pytest.mark.xfail(strict=True, reason=(
-    "the walker's transverse WBAM range is 1.43–1.57× the subject's (0.028 low-passed at the "
-    "subject's 6 Hz, 0.030 exact, against 0.018–0.020 of "
-    "M·V·h_COM; the test above's conditions): each of its legs carries 1.4× the subject's "
-    "transverse momentum (0.033 against 0.022–0.023). It was inside (1.20–1.37) until the "
+    "the walker's transverse WBAM range is 1.63–1.79× the subject's (0.032 low-passed at the "
+    "subject's 6 Hz, 0.034 exact, against 0.018–0.020 of "
+    "M·V·h_COM; the test above's conditions; 1.43–1.57× at the walker's default step width, "
+    "0.10 m, before stop 28 matched the subject's 0.13 m: the wider the feet, the more the legs' "
+    "momentum about the vertical): each of its legs carries 1.4× the subject's "
+    "transverse momentum (0.033 against 0.022–0.023). Stop 28: the walker's swing foot is ahead "
+    "of the subject's through late swing (its ankle 404 mm short of its landing point at 80 % of "
+    "the cycle, the subject's 593–615; 266 against 392–405 at 85 %); a time warp of the swing "
+    "(u − 0.1·256 u⁴(1 − u)⁴ for the swing phase u, prototype only) brings it within 25–60 mm of the subject's and the "
+    "transverse ratio to 0.98 (default width; sagittal 2.69, frontal 1.28), but it gives the ankle's forward speed two peaks "
+    "(14 and 53 % of the swing; people's one) and the peak Fz 1.41 BW. It was inside (1.20–1.37) until the "
     "subject's hip centres came from the Harrington regression (gaitlab.body.HJC_SCORE_MAX_OFFSET): "
     "SCoRE over the walk had put them 46 mm too lateral, outside the ASIS, which made the "
     "subject's transverse range 0.022–0.025. Branch s27-swing's minimum-effort swing (its figures "
