@@ -343,7 +343,18 @@ def _sagittal_angles(z, side: str):
     "at the strike, but the leading leg caps it ~2 % of the cycle before, when it is most "
     "stretched (the subject's too is most stretched 25–35 ms before the strike, its ankle then "
     "moving at 0.6–0.9 m/s, the walker's 0.57): the leading knee comes to 11–13° and the trailing "
-    "one, at the strike, to 23–37° (people 6–18°)"))
+    "one, at the strike, to 23–37° (people 6–18°). Stop 28, the pelvis height's limits traced "
+    "at the default walker: from 92 to 98 % of the cycle the trailing stance leg is at its 6° "
+    "knee floor and sets the pelvis at its lowest (954.8 mm); at the strike the pelvis follows "
+    "that leg's 14° knee target (956.2 mm), 7 mm below where the leading knee would be at 5°, so "
+    "that knee lands at 15.5° and the trailing one is at 14.2°. With that target at 8° the "
+    "trailing leg's floor allows 5 mm more at the strike, but the pelvis, smooth, cannot climb "
+    "that fast from its lowest 40 ms before: it rises 0.4 mm and the knee lands at 15.2° "
+    "(2.3 mm and 14.1° with a tenth of PELVIS_Z_SMOOTHING). With the trailing heel raised sooner (S_HO 0.5, "
+    "TOE_ROLL_RATE 1.0) and a 4° swing knee floor the leading knee lands at 11.3°, but the leading "
+    "leg then caps the pelvis from 44 to 52 % of the cycle: the stance knee crouches to 23° at "
+    "40 % (people ~6°) and the trailing knee is at 42° at the strike (people ~12°); adding the "
+    "swing time warp of the transverse test's reason changes neither (11.5°, 21°, 42°)"))
 def test_walker_swing_ends_like_walking(overground):
     """Terminal swing as in people (:func:`_swing_ends_like_walking`)."""
     z = _truth(overground, "walk01")
