@@ -554,6 +554,7 @@ def wbam_person_and_walker(qualisys_body):
            "walker_parts": {g_: np.ptp(v, axis=0) for g_, v in parts.items()},
            "speed": V, "cadence": cadence, "height": p.height, "ankle_width": (width, wa)}
     print({k: np.round(v, 4) if isinstance(v, np.ndarray) else v for k, v in out.items()})
+    out.update(walk=wk, params=p, norm=norm, filtered=filtered)
     return out
 
 
@@ -622,10 +623,77 @@ def test_walker_transverse_wbam_like_a_persons(wbam_person_and_walker):
     "the branch's total is 1.56×; with a 1.5 cm slide 1.04–1.09× (its README). Stop 27: with a 2 cm "
     "slide and an earlier heel rise (TOE_ROLL_RATE 1.0) all three ratios are a person's (1.25, "
     "frontal 0.77, transverse 0.88) but seven tests break: the slide is a transient the 10 Hz "
-    "filter removes (WBAM ranges −10 %, hip peaks −11.5 %), and no person's heel slides 2 cm"))
+    "filter removes (WBAM ranges −10 %, hip peaks −11.5 %), and no person's heel slides 2 cm. "
+    "Stop 28: the cause is the legs' motion, not the body (the test above: posed with people's "
+    "mean leg flexion the walker's body has 0.70 of the subject's range; people's hip flexion "
+    "alone halves it): the walker's hip flexes to 52° at 80 % of the cycle (people's 32°). Branch "
+    "s28-people-swing moves the swing ankle to where people's mean hip and knee flexion put it "
+    "below the walker's own hip: 1.6–1.8× (transverse 0.84, frontal 0.75–0.82, moment bands "
+    "0.67 / 0.71 / 0.61), but breaks eight tests, two of them the generator's own physics (its "
+    "prototype samples the swing's end offsets); its README"))
 def test_walker_sagittal_wbam_like_a_persons(wbam_person_and_walker):
     """As the frontal test, for the sagittal range."""
     _assert_walker_like_a_person(wbam_person_and_walker, 1)
+
+
+@pytest.mark.shared_data
+def test_walker_body_moved_as_people_has_a_persons_sagittal_wbam(wbam_person_and_walker, schwartz_free):
+    """Where the sagittal test's gap lies. The walker of the person tests (its segments and their
+    parameters, its pelvis, trunk, head and arms as they move) posed with people's mean hip, knee
+    and ankle flexion instead of its own (Schwartz et al. 2008, free speed, the mean of each band
+    fitted by eight harmonics, within 0.6°; the legs without ab/adduction or axial rotation) has a
+    sagittal WBAM range within the person tests' factor of 1.5 of the Qualisys subject's
+    (measured 0.035, 0.70 of the subject's 0.050, at the same 6 Hz: near the factor's low end,
+    as a mean over many people is smoother than any one of them). H about the COM depends only on
+    how the segments move relative to one another, not on the pelvis's path, so no ground is
+    needed. Printed beside it, the same body with its own legs' flexion alone (0.144; the walker
+    itself 0.147, so the legs' other rotations barely count) and with people's flexion at one
+    joint only: the hip's halves the range (0.070), the knee's (0.205) or the ankle's (0.144)
+    alone does not lower it. What differs from a person is how the walker's legs move, its hip in swing above
+    all (its thigh flexes to 52° at 80 % of the cycle, people's to 32°), not its body."""
+    from gaitlab.synth import jets as J
+    from gaitlab.synth import walker as W
+    r = wbam_person_and_walker
+    wk, p = r["walk"], r["params"]
+    t, T, t0 = J.time_jet(wk.t), p.stride_time, wk.pelvis_coeffs["t0"]
+    zero = J.const(np.zeros(len(wk.t)))
+
+    def people(name, side):                     # rad, as a function of time; 0 at that side's strike
+        b = np.asarray(schwartz_free[name]["X"], float)
+        ph, y = b[:-1, 0] / 100, np.deg2rad((b[:-1, 1] + b[:-1, 2]) / 2)
+        cols = [np.ones_like(ph)] + [f(2 * np.pi * k * ph) for k in range(1, 9) for f in (np.cos, np.sin)]
+        c, *_ = np.linalg.lstsq(np.column_stack(cols), y, rcond=None)
+        assert np.abs(np.column_stack(cols) @ c - y).max() < np.deg2rad(0.6)
+        shift = 0.0 if side == "l" else 0.5
+        return J.fourier(t - (t0 + shift * T), 2 * np.pi / T, [c[0]] + [(c[2 * k - 1], c[2 * k]) for k in range(1, 9)])
+
+    def own(joint, side):                       # the walker's own flexion at that joint (rad)
+        R = J.matmul(J.transpose(wk.kin.R[W.JOINTS[f"{joint}_{side}"][0]]), wk.kin.R[W.JOINTS[f"{joint}_{side}"][1]]).v
+        a = np.arctan2(-R[:, 2, 0], R[:, 0, 0]) if joint == "ankle" else np.arctan2(R[:, 0, 2], R[:, 2, 2])
+        y = {"hip": -a, "knee": a, "ankle": -a}[joint]
+        ph = (wk.t - t0) / T
+        cols = [np.ones_like(ph)] + [f(2 * np.pi * k * ph) for k in range(1, 21) for f in (np.cos, np.sin)]
+        c, *_ = np.linalg.lstsq(np.column_stack(cols), y, rcond=None)
+        return J.fourier(t - t0, 2 * np.pi / T, [c[0]] + [(c[2 * k - 1], c[2 * k]) for k in range(1, 21)])
+
+    def sagittal_range(from_people):
+        rel = {j: J.matmul(J.transpose(wk.kin.R[a]), wk.kin.R[b]) for j, (a, b) in W.JOINTS.items()}
+        for side, sd in (("l", "left"), ("r", "right")):
+            for joint, name, hanging in (("hip", "HipAngles", True), ("knee", "KneeAngles", False),
+                                         ("ankle", "AnkleAngles", True)):
+                angle = people(name, side) if joint in from_people else own(joint, side)
+                rel[f"{joint}_{side}"] = W.joint_rotation(angle, zero, zero, side=sd, hanging=hanging)
+            rel[f"mtp_{side}"] = W.joint_rotation(zero, zero, zero, side=sd)
+        kin = W.pose_kinematics(t, p, wk.geo, pelvis_origin=wk.kin.origin["pelvis"],
+                                pelvis_R=wk.kin.R["pelvis"], rel=rel)
+        H = W.dynamics(kin, wk.inertia, sum(s.mass for s in wk.inertia.values()), np.zeros((len(wk.t), 3)), None).H
+        return float(np.ptp(r["filtered"](H / r["norm"])[:, 1]))
+    got = {joints: sagittal_range(joints) for joints in
+           ((), ("hip",), ("knee",), ("ankle",), ("hip", "knee", "ankle"))}
+    print("sagittal WBAM range (M·V·h_COM) with people's flexion at", {k or "none": round(v, 4) for k, v in got.items()},
+          "the walker's own", round(float(r["walker"][1]), 4), "the subject's", r["person"][:, 1])
+    ratio = got[("hip", "knee", "ankle")] / r["person"][:, 1]
+    assert ((ratio > 1 / 1.5) & (ratio < 1.5)).all(), ratio
 
 
 #: Plug-in Gait's names of the Schwartz et al. (2008) moment bands, per joint
