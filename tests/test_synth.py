@@ -628,9 +628,11 @@ def test_walker_transverse_wbam_like_a_persons(wbam_person_and_walker):
     "mean leg flexion the walker's body has 0.70 of the subject's range; people's hip flexion "
     "alone halves it): the walker's hip flexes to 52° at 80 % of the cycle (people's 32°). Branch "
     "s28-people-swing moves the swing ankle to where people's mean hip and knee flexion put it "
-    "below the walker's own hip: 1.6–1.8× (transverse 0.84, frontal 0.75–0.82, moment bands "
-    "0.67 / 0.71 / 0.61), but breaks eight tests, two of them the generator's own physics (its "
-    "prototype samples the swing's end offsets); its README"))
+    "below the walker's own hip: 1.7–1.9× (transverse 0.74–0.84, frontal 0.63–0.82, moment bands "
+    "up to 0.71 / 0.86 / 0.63), but its blend into main's stance ends makes a transient at toe off "
+    "and heel strike (a quarter of dH_y/dt's energy above 10 Hz, main's 0.5 %) and five to six "
+    "tests fail; main's stance leaves the ankle moving forward at 1.0 m/s relative to the hip "
+    "(people's mean angles: 0.26) and lands it 0.25 m ahead of the hip (0.33). Its README"))
 def test_walker_sagittal_wbam_like_a_persons(wbam_person_and_walker):
     """As the frontal test, for the sagittal range."""
     _assert_walker_like_a_person(wbam_person_and_walker, 1)
