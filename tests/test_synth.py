@@ -320,41 +320,11 @@ def _sagittal_angles(z, side: str):
 
 
 @pytest.mark.xfail(strict=True, reason=(
-    "the walker's swing is not yet like people's: the knee is ~17° at heel strike (people ~5°; "
-    "~20° before the earlier heel off and flatter landing of stop 24) "
-    "and the ankle reaches ~17° of dorsiflexion in late swing (people 0–5°; 33° before the "
-    "late-swing pitch-down about the ankle, LATE_PITCH_DOWN). Stop 19 measured "
-    "people's swing (c3d.org's Qualisys sample): their heel rises from ~0.4 of stance (the "
-    "walker's at 0.63, so at the other heel strike its trailing leg, at its 14° knee target, sets "
-    "the pelvis height and leaves the leading knee bent), their heel clears the floor by ~15 mm "
-    "in terminal swing and lands moving (the walker's, C3 rest to rest, skims at ≤ 0.5 mm for the "
-    "last 6 % of the cycle), and their ankle's forward speed peaks late, at 65 % of swing (the "
-    "walker's at 30 %). A walker built on those (branch proto/walker-people-swing) passes this "
-    "test (7.3°, 11°) only by walking crouched: its knee is at 18–24° from 10 to 40 % of the "
-    "cycle and 41° at 50 % (Schwartz 2008 means: 19…6° and 12°), its thigh never extends past "
-    "vertical (people's reaches ~18°), and it halves the sagittal WBAM range. Stop 27, the "
-    "walker at the Qualisys subject's speed, cadence and height against that subject: its "
-    "leading ankle lands 0.34 m ahead of its hip (the subject's 0.26–0.31) because its hips sit "
-    "back: its COM is 26 mm ahead of the hip centres' midpoint at heel strike and 25 mm over the "
-    "stride (the subject's within ±4 mm and 0.4 mm; legs +14 mm of the difference, the upper body "
-    "+11), and its two ankles are 0.65 m apart at heel strike (0.57–0.62) at the same step length. "
-    "A lower trailing knee target changes nothing (15.2° at 1.25 m/s); with the trailing heel "
-    "raised sooner (TOE_ROLL_RATE 1.0, S_HO 0.5) the trailing leg would let the pelvis rise 1.5–3 cm "
-    "at the strike, but the leading leg caps it ~2 % of the cycle before, when it is most "
-    "stretched (the subject's too is most stretched 25–35 ms before the strike, its ankle then "
-    "moving at 0.6–0.9 m/s, the walker's 0.57): the leading knee comes to 11–13° and the trailing "
-    "one, at the strike, to 23–37° (people 6–18°). Stop 28, the pelvis height's limits traced "
-    "at the default walker: from 92 to 98 % of the cycle the trailing stance leg is at its 6° "
-    "knee floor and sets the pelvis at its lowest (954.8 mm); at the strike the pelvis follows "
-    "that leg's 14° knee target (956.2 mm), 7 mm below where the leading knee would be at 5°, so "
-    "that knee lands at 15.5° and the trailing one is at 14.2°. With that target at 8° the "
-    "trailing leg's floor allows 5 mm more at the strike, but the pelvis, smooth, cannot climb "
-    "that fast from its lowest 40 ms before: it rises 0.4 mm and the knee lands at 15.2° "
-    "(2.3 mm and 14.1° with a tenth of PELVIS_Z_SMOOTHING). With the trailing heel raised sooner (S_HO 0.5, "
-    "TOE_ROLL_RATE 1.0) and a 4° swing knee floor the leading knee lands at 11.3°, but the leading "
-    "leg then caps the pelvis from 44 to 52 % of the cycle: the stance knee crouches to 23° at "
-    "40 % (people ~6°) and the trailing knee is at 42° at the strike (people ~12°); adding the "
-    "swing time warp of the transverse test's reason changes neither (11.5°, 21°, 42°)"))
+    "the walker's knee lands at 17.3–17.7° on walk01 (people ~5°) and its ankle reaches ~17° "
+    'of dorsiflexion late in swing (people 0–5°): at the strike the pelvis height is held by '
+    "the trailing leg, which sits at its knee floor just before it; raising that leg's heel "
+    'sooner lets the leading knee land at 11° but crouches the stance knee to 23° at 40 % of '
+    'the cycle (docs/walker_vs_people.md §1)'))
 def test_walker_swing_ends_like_walking(overground):
     """Terminal swing as in people (:func:`_swing_ends_like_walking`)."""
     z = _truth(overground, "walk01")
@@ -582,24 +552,9 @@ def test_walker_frontal_wbam_like_a_persons(wbam_person_and_walker):
 
 @pytest.mark.shared_data
 @pytest.mark.xfail(strict=True, reason=(
-    "the walker's transverse WBAM range is 1.63–1.79× the subject's (0.032 low-passed at the "
-    "subject's 6 Hz, 0.034 exact, against 0.018–0.020 of "
-    "M·V·h_COM; the test above's conditions; 1.43–1.57× at the walker's default step width, "
-    "0.10 m, before stop 28 matched the subject's 0.13 m: the wider the feet, the more the legs' "
-    "momentum about the vertical): each of its legs carries 1.4× the subject's "
-    "transverse momentum (0.033 against 0.022–0.023). Stop 28: the walker's swing foot is ahead "
-    "of the subject's through late swing (its ankle 404 mm short of its landing point at 80 % of "
-    "the cycle, the subject's 593–615; 266 against 392–405 at 85 %); a time warp of the swing "
-    "(u − 0.1·256 u⁴(1 − u)⁴ for the swing phase u, prototype only) brings it within 25–60 mm of the subject's and the "
-    "transverse ratio to 0.98 (default width; sagittal 2.69, frontal 1.28), but it gives the ankle's forward speed two peaks "
-    "(14 and 53 % of the swing; people's one) and the peak Fz 1.41 BW. It was inside (1.20–1.37) until the "
-    "subject's hip centres came from the Harrington regression (gaitlab.body.HJC_SCORE_MAX_OFFSET): "
-    "SCoRE over the walk had put them 46 mm too lateral, outside the ASIS, which made the "
-    "subject's transverse range 0.022–0.025. Branch s27-swing's minimum-effort swing (its figures "
-    "exact against the filtered subject) makes each "
-    "leg's transverse momentum the subject's (0.020) but the total 0.60–0.66× (swing alone) or "
-    "0.40–0.44× (its whole package) of the subject's: the legs and arms cancel more (0.84–0.88 "
-    "with stop 27's 2 cm heel slide, which breaks seven tests: see the sagittal test's reason)"))
+    "the walker's transverse WBAM range is 1.63–1.79× the subject's (0.032 against "
+    "0.018–0.020 of M·V·h_COM, at the subject's step width and 6 Hz): each of its legs "
+    "carries 1.4× the subject's transverse momentum (docs/walker_vs_people.md §2)"))
 def test_walker_transverse_wbam_like_a_persons(wbam_person_and_walker):
     """As the test above, for the transverse range."""
     _assert_walker_like_a_person(wbam_person_and_walker, 2)
@@ -607,32 +562,11 @@ def test_walker_transverse_wbam_like_a_persons(wbam_person_and_walker):
 
 @pytest.mark.shared_data
 @pytest.mark.xfail(strict=True, reason=(
-    "the walker's sagittal WBAM range is 2.95× the subject's (0.147 low-passed at the subject's "
-    "6 Hz, 0.154 exact, against 0.050 of M·V·h_COM; 3.1× exact against filtered before stop 27): "
-    "its two legs' momenta do not cancel as a person's do. 10 % of the cycle after its toe off "
-    "the walker's swing leg carries 1.75× the subject's sagittal momentum (−0.126 against −0.072) "
-    "and by 20 % it has lost two thirds of it (the subject's still −0.070): the walker's swing "
-    "ankle accelerates forward at 40 m/s² at toe off (the subject's at 14–17; their MTP joints "
-    "alike, 37 and 34–35) and its forward speed peaks at 30 % of the swing (people's at ~65 %); "
-    "at that moment H is −0.083 (the subject's −0.015). Each leg alone carries 1.5× the subject's "
-    "(0.192 against 0.124–0.130); with branch s27-swing's minimum-effort swing each leg's range is "
-    "the subject's (0.130) and the total is still 2.2×: there the two legs cancel less, the leading "
-    "one after heel strike (0.023–0.042 against 0.006–0.024) and the trailing one in pre-swing. "
-    "The walker's foot stops before it lands (rest to rest); landed moving, as the subject's heel "
-    "does (0.32–0.64 m/s, 8–15 mm in the next 100 ms), by a 5 cm rolling heel and a 0.5 cm slide, "
-    "the branch's total is 1.56×; with a 1.5 cm slide 1.04–1.09× (its README). Stop 27: with a 2 cm "
-    "slide and an earlier heel rise (TOE_ROLL_RATE 1.0) all three ratios are a person's (1.25, "
-    "frontal 0.77, transverse 0.88) but seven tests break: the slide is a transient the 10 Hz "
-    "filter removes (WBAM ranges −10 %, hip peaks −11.5 %), and no person's heel slides 2 cm. "
-    "Stop 28: the cause is the legs' motion, not the body (the test above: posed with people's "
-    "mean leg flexion the walker's body has 0.70 of the subject's range; people's hip flexion "
-    "alone halves it): the walker's hip flexes to 52° at 80 % of the cycle (people's 32°). Branch "
-    "s28-people-swing moves the swing ankle to where people's mean hip and knee flexion put it "
-    "below the walker's own hip: 1.7–1.9× (transverse 0.74–0.84, frontal 0.63–0.82, moment bands "
-    "up to 0.71 / 0.86 / 0.63), but its blend into main's stance ends makes a transient at toe off "
-    "and heel strike (a quarter of dH_y/dt's energy above 10 Hz, main's 0.5 %) and five to six "
-    "tests fail; main's stance leaves the ankle moving forward at 1.0 m/s relative to the hip "
-    "(people's mean angles: 0.26) and lands it 0.25 m ahead of the hip (0.33). Its README"))
+    "the walker's sagittal WBAM range is 2.95× the subject's (0.147 against 0.050 of "
+    "M·V·h_COM): its hip flexes to 52° at 80 % of the cycle (people's 32°); posed with "
+    "people's leg flexion its body has a person's range (the test below). Branch s28-people-"
+    "swing, with people's swing, has 1.7–1.9× but a transient where that swing meets the "
+    "walker's stance (docs/walker_vs_people.md §3)"))
 def test_walker_sagittal_wbam_like_a_persons(wbam_person_and_walker):
     """As the frontal test, for the sagittal range."""
     _assert_walker_like_a_person(wbam_person_and_walker, 1)
@@ -714,21 +648,10 @@ def _truth_moment_cycles(z, meta, joint: str, side: str, percent: np.ndarray) ->
 
 
 @pytest.mark.xfail(strict=True, reason=(
-    "the walker's joint moments are not yet like people's: the hip moment swings three times a "
-    "stride between +1.2…+1.6 N·m/kg (at 7, 40 and 78 % of the cycle) and −1.2…−1.4 (at 29, 57 "
-    "and 90 %), swing included (people: an extensor 0.5–1.0 in loading response, a flexor ~−0.8 "
-    "at 50 %, near 0 in swing), and the ankle moment "
-    "reaches 2.5 (people 1.0–1.5). Stop 19: at 8–12 % of the cycle the leading foot's COP is "
-    "0.17–0.20 m ahead of the hip with no braking force (people's braking peaks, ~−0.2 BW, at "
-    "10–15 %); a people-like COP progression brought the ankle band to 0.98 but the hip stayed "
-    "at 0.35; the walker of branch proto/walker-people-swing reaches 0.35 / 0.78 / 0.82. Branch "
-    "s27-swing passes (0.86 / 0.94 / 0.80) with a minimum-effort swing, double-support forces "
-    "pointed at one point above the COM and a slower roll-off, and breaks five other tests "
-    "(prototypes/s27_swing/README.md there). Stop 27: the walker's forefoot lever is too long: its "
-    "MTP joint lies 0.60 of the foot's length ahead of the ankle (0.160 m at 1.75 m), the Qualisys "
-    "subject's metatarsal heads 0.106–0.109 m (0.117 m scaled to 1.75 m; foot anthropometry ~0.45). "
-    "At 0.48 the ankle band reaches 0.80–0.82, but the stance knee at 40/50 % of the cycle "
-    "crouches to 17–22/23–27° (people ~6/12°) and the peak Fz rises to 1.47–1.54 BW"))
+    "the walker's joint moments are not yet like people's: 0.25 / 0.51 / 0.69–0.71 of the "
+    "Schwartz 2008 bands' points (hip / knee / ankle; the test needs 0.8); the hip moment "
+    'swings between +1.2…+1.6 and −1.2…−1.4 N·m/kg three times a stride, swing included, and '
+    "the ankle's reaches 2.5 (people 1.0–1.5) (docs/walker_vs_people.md §4)"))
 def test_walker_moments_look_like_walking(overground, schwartz_free):
     """The walker's exact sagittal hip, knee and ankle moments, mean over its cycles per side,
     lie within the Schwartz et al. (2008) free-speed band (real, ``data/norms``) widened by
