@@ -585,39 +585,41 @@ def test_walker_body_moved_as_people_has_a_persons_sagittal_wbam(wbam_person_and
     needed. Printed beside it, the same body with its own legs' flexion alone (0.144; the walker
     itself 0.147, so the legs' other rotations barely count) and with people's flexion at one
     joint only: the hip's halves the range (0.070), the knee's (0.205) or the ankle's (0.144)
-    alone does not lower it. What differs from a person is how the walker's legs move, its hip in swing above
-    all (its thigh flexes to 52° at 80 % of the cycle, people's to 32°), not its body."""
+    alone does not lower it. What differs from a person is how the walker's legs move, its hip
+    in swing above all (its thigh flexes to 52° at 80 % of the cycle, people's to 32°), not its
+    body."""
     from gaitlab.synth import jets as J
     from gaitlab.synth import walker as W
     r = wbam_person_and_walker
     wk, p = r["walk"], r["params"]
     t, T, t0 = J.time_jet(wk.t), p.stride_time, wk.pelvis_coeffs["t0"]
     zero = J.const(np.zeros(len(wk.t)))
+    omega = 2 * np.pi / T
 
-    def people(name, side):                     # rad, as a function of time; 0 at that side's strike
-        b = np.asarray(schwartz_free[name]["X"], float)
-        ph, y = b[:-1, 0] / 100, np.deg2rad((b[:-1, 1] + b[:-1, 2]) / 2)
-        cols = [np.ones_like(ph)] + [f(2 * np.pi * k * ph) for k in range(1, 9) for f in (np.cos, np.sin)]
-        c, *_ = np.linalg.lstsq(np.column_stack(cols), y, rcond=None)
-        assert np.abs(np.column_stack(cols) @ c - y).max() < np.deg2rad(0.6)
-        shift = 0.0 if side == "l" else 0.5
-        return J.fourier(t - (t0 + shift * T), 2 * np.pi / T, [c[0]] + [(c[2 * k - 1], c[2 * k]) for k in range(1, 9)])
-
-    def own(joint, side):                       # the walker's own flexion at that joint (rad)
-        R = J.matmul(J.transpose(wk.kin.R[W.JOINTS[f"{joint}_{side}"][0]]), wk.kin.R[W.JOINTS[f"{joint}_{side}"][1]]).v
-        a = np.arctan2(-R[:, 2, 0], R[:, 0, 0]) if joint == "ankle" else np.arctan2(R[:, 0, 2], R[:, 2, 2])
-        y = {"hip": -a, "knee": a, "ankle": -a}[joint]
-        ph = (wk.t - t0) / T
-        cols = [np.ones_like(ph)] + [f(2 * np.pi * k * ph) for k in range(1, 21) for f in (np.cos, np.sin)]
-        c, *_ = np.linalg.lstsq(np.column_stack(cols), y, rcond=None)
-        return J.fourier(t - t0, 2 * np.pi / T, [c[0]] + [(c[2 * k - 1], c[2 * k]) for k in range(1, 21)])
+    def fourier(phase, y, n):       # least squares: J.fourier's coefficients of n harmonics, worst error
+        A = np.column_stack([np.ones_like(phase)] + [f(2 * np.pi * k * phase) for k in range(1, n + 1)
+                                                     for f in (np.cos, np.sin)])
+        c, *_ = np.linalg.lstsq(A, y, rcond=None)
+        return [c[0]] + [(c[2 * k - 1], c[2 * k]) for k in range(1, n + 1)], float(np.abs(A @ c - y).max())
+    own_rel = {j: J.matmul(J.transpose(wk.kin.R[a]), wk.kin.R[b]) for j, (a, b) in W.JOINTS.items()}
+    legs = (("hip", "HipAngles", True), ("knee", "KneeAngles", False), ("ankle", "AnkleAngles", True))
+    angles = {}                     # (people | own, joint, side) → flexion (rad), a Jet in time
+    for joint, name, _ in legs:
+        band = np.asarray(schwartz_free[name]["X"], float)
+        coeffs, err = fourier(band[:-1, 0] / 100, np.deg2rad((band[:-1, 1] + band[:-1, 2]) / 2), 8)
+        assert err < np.deg2rad(0.6)
+        for side, shift in (("l", 0.0), ("r", 0.5)):                  # 0 at that side's strike
+            angles["people", joint, side] = J.fourier(t - (t0 + shift * T), omega, coeffs)
+            R = own_rel[f"{joint}_{side}"].v
+            a = np.arctan2(-R[:, 2, 0], R[:, 0, 0]) if joint == "ankle" else np.arctan2(R[:, 0, 2], R[:, 2, 2])
+            coeffs_own, _ = fourier((wk.t - t0) / T, {"hip": -a, "knee": a, "ankle": -a}[joint], 20)
+            angles["own", joint, side] = J.fourier(t - t0, omega, coeffs_own)
 
     def sagittal_range(from_people):
-        rel = {j: J.matmul(J.transpose(wk.kin.R[a]), wk.kin.R[b]) for j, (a, b) in W.JOINTS.items()}
+        rel = dict(own_rel)
         for side, sd in (("l", "left"), ("r", "right")):
-            for joint, name, hanging in (("hip", "HipAngles", True), ("knee", "KneeAngles", False),
-                                         ("ankle", "AnkleAngles", True)):
-                angle = people(name, side) if joint in from_people else own(joint, side)
+            for joint, _, hanging in legs:
+                angle = angles["people" if joint in from_people else "own", joint, side]
                 rel[f"{joint}_{side}"] = W.joint_rotation(angle, zero, zero, side=sd, hanging=hanging)
             rel[f"mtp_{side}"] = W.joint_rotation(zero, zero, zero, side=sd)
         kin = W.pose_kinematics(t, p, wk.geo, pelvis_origin=wk.kin.origin["pelvis"],
