@@ -255,12 +255,12 @@ def test_body_mass_of_the_qualisys_walker_by_two_routes(data):
     am = angular_momentum(jl.states)
     valid = jl.valid["left"] & jl.valid["right"]
     fz = sum(np.nan_to_num(jl.ground[s][0][:, 2]) for s in ("left", "right"))
-    momentum = fz[valid].sum() / (am.com_acc[valid, 2] + 9.81).sum()
+    az = am.com_acc[valid, 2] + 9.81
+    momentum = fz[valid].sum() / az.sum()
     stride = estimate_body_mass(t.force_plates, strikes=g.events.of("foot_strike", "left"))
     print(f"steps {jl.body_mass:.2f} kg, momentum balance {momentum:.2f} kg, the left stride {stride:.2f} kg")
     assert abs(jl.body_mass / momentum - 1) < 0.01
     assert stride / momentum - 1 < -0.05
-    az = am.com_acc[valid, 2] + 9.81
     rms = {m: float(np.sqrt(np.mean((fz[valid] / m - az) ** 2))) for m in (jl.body_mass, stride)}
     print("vertical momentum balance RMS (m/s²): steps", round(rms[jl.body_mass], 2), "stride", round(rms[stride], 2))
     assert rms[jl.body_mass] < 0.5 * rms[stride]
