@@ -57,7 +57,6 @@ def curves(z, mass):
 def cop_inside(wk, margin=0.0):
     """Share of single-support frames whose net COP lies inside the stance foot's outline
     (heel point − 2 cm … toe tip, ±4.5 cm about the foot's axis)."""
-    P = wk.dyn.com.v.copy()
     F, M, com = wk.dyn.F, wk.dyn.M_req, wk.dyn.com.v
     fz = F[:, 2]
     dz = -com[:, 2]
