@@ -3,25 +3,20 @@
 Construction (everything a function of time carried as a :class:`~gaitlab.synth.jets.Jet`,
 so velocities and accelerations are exact):
 
-1. Feet. Footprints advance one stride per cycle. In stance a foot lands rolling down about
-   its heel (heel rocker), lies flat, then rolls about its MTP joint while the toes stay flat
-   (forefoot rocker) and leaves still rolling; over the last tenth of stance, as its load
-   goes, the forefoot rolls off: it is carried forward 2 cm from rest (:data:`RO_DIST`), so
-   that it leaves the ground moving at ~1 m/s and accelerating, as people's does (gait-pig's
-   toe markers: 1.1–1.8 m/s at foot off). In swing the MTP joint and the foot's
-   elevation follow septic Hermite curves from the toe-off state to the next heel-strike state
-   (value, velocity, acceleration, jerk), so the path is C3 through both events, with an
-   early-swing lift, lead and toe-up pitch, a late-swing lag (:data:`LATE_LAG`) and a
-   late-swing pitch-down about the ankle (:data:`LATE_PITCH_DOWN`).
+1. Legs and feet: the solved gait of :mod:`gaitlab.synth.gait`, people's mean hip, knee and
+   ankle flexion minimally corrected so that the stance foot is planted (heel rocker, foot flat,
+   forefoot rocker about the MTP joint while the toes lie flat) and the sagittal COP follows the
+   nominal heel-to-toe path. The feet follow its forward kinematics in stance and swing alike
+   (one smooth path: no junction at toe off or heel strike); footprints advance one stride per
+   cycle (on a treadmill the belt carries them back).
 2. Pelvis. Prescribed orientation (tilt, obliquity, rotation: the Schwartz et al. 2008 mean
    curves, :data:`UPPER_BODY`; the stance side higher in loading response, the leading side
-   forward at heel strike). Its
-   horizontal path is solved on a periodic grid, by conjugate gradients in Fourier space
-   (:func:`_solve_pelvis`), so that the whole-body centre of pressure follows the
-   force-weighted nominal heel-to-toe path of the feet in contact (the COP lies under the
-   stance foot by construction). Its height is fitted, as the horizontal path converges, so
-   that the legs bearing the body follow a normal stance knee pattern (:data:`KNEE_TARGET`),
-   smoothed and kept low enough for every leg to reach its foot.
+   forward at heel strike). Its height is the solved gait's (lowered only where a leg could not
+   reach its foot, as in a slip). Its horizontal and lateral path is solved on a periodic grid,
+   by conjugate gradients in Fourier space (:func:`_solve_pelvis`), so that the whole-body
+   centre of pressure follows the force-weighted nominal path of the feet in contact exactly
+   (the COP lies under the stance foot by construction); the solved gait's own path is its start
+   and differs from the result by millimetres.
 3. Legs by inverse kinematics from the hip joint centres to the ankles (knee a hinge, in the
    plane of the hip–ankle line and the foot's forward axis); trunk, head and arms by
    prescribed rotations (:func:`upper_rotations`: the trunk and head as a person's, measured,
@@ -102,6 +97,14 @@ class Geometry:
     ankle_height: float
 
 
+#: the MTP joint's distance ahead of the ankle, in foot lengths: c3d.org's Qualisys subject's
+#: metatarsal heads lie 0.106–0.109 m ahead of its ankle centres, 0.117 m scaled to 1.75 m, 0.44
+#: of the foot (foot anthropometry: ~0.45). At 0.60, as before stop 29, the forefoot lever put
+#: the late-stance COP 16–20 cm ahead of the ankle and the ankle moment at 2.1–2.5 N·m/kg
+#: (people's 1.2–1.5)
+MTP_FRACTION = 0.45
+
+
 def geometry(p: WalkerParams) -> Geometry:
     h = p.height
     L = {"thigh": 0.245 * h, "shank": 0.246 * h, "foot": 0.152 * h, "trunk": 0.26 * h,
@@ -109,7 +112,7 @@ def geometry(p: WalkerParams) -> Geometry:
          "toes": 0.035 * h}
     ah = 0.039 * h                                 # ankle centre above the floor
     heel = np.array([-0.20 * L["foot"], 0.0, -ah])
-    mtp = np.array([0.60 * L["foot"], 0.0, -ah + 0.012])
+    mtp = np.array([MTP_FRACTION * L["foot"], 0.0, -ah + 0.012])
     return Geometry(
         lengths=L,
         hjc={"left": np.array([-0.035 * h, 0.05 * h, -0.045 * h]),
@@ -241,236 +244,90 @@ class FootPath:
     offs: np.ndarray         # toe-off times
 
 
-#: foot elevation (rad, toes up positive) at heel strike and at toe off. At heel strike 19°
-#: (was 20°; c3d.org's Qualisys subject lands at 26–31° above its foot's mid-stance pitch, so
-#: this is a compromise of the walker's, not a person's figure): the ankle lands 1.4 mm further
-#: forward (0.4 mm lower), and with the pelvis height held by the trailing leg, a leading leg
-#: that long is near full extension, where each millimetre straightens the knee by about a
-#: degree: at 1.25 m/s the knee at heel strike goes from 18.2 to 17.3° and the late-swing
-#: ankle, whose foot also pitches up less, from 17.6 to 15.3°
-E_HS, E_TO = np.deg2rad(19.0), np.deg2rad(-55.0)
-#: stance phases of foot flat and heel off. Heel off at 0.63 (was 0.65; people's heel starts to
-#: rise at ~0.4–0.6 of stance, the Qualisys subject's is up 13–22 mm at 0.6): the trailing heel
-#: is higher when the other foot strikes, so that leg caps the pelvis less and the leading knee
-#: lands straighter (16.2° at 1.25 m/s, was 18.2; with the 19° above and the 6° stance floor
-#: 15.5°, and the late-swing ankle 14.6°)
-S_FF, S_HO = 0.15, 0.63
-#: how fast the foot starts rolling down about the heel at heel strike (slope of the elevation
-#: against the phase of the rocker, in units of the rocker's whole angle; 0: from rest; < 3)
-HEEL_ROLL_RATE = 2.0
-#: how fast it still rolls up at toe off (same units)
-TOE_ROLL_RATE = 2.0
-#: the roll-off: over the last part of stance, from phase S_RO, as its last load goes, the
-#: forefoot is carried forward RO_DIST (m) from rest, ∝ (phase)³, so that the foot leaves the
-#: ground moving (~1 m/s) and accelerating, as people's does. The model's toes are rigid, so
-#: they slide where people's roll: 0.5 mm by the time the load is down to 0.4 BW, 7 mm at
-#: 0.1 BW. Without it the MTP joint left at rest (C3 from a fixed pivot) and hung back for the
-#: first fifth of swing; the thigh then stalled and rushed forward, and the other leg's stance
-#: moments carried the rush at 4–7 Hz (16 % of the knee moment's energy above 6 Hz; now 5 %)
-S_RO, RO_DIST = 0.90, 0.02
-#: swing-phase lift of the MTP joint (m, at its peak) and where in the swing it peaks
-LIFT, LIFT_PEAK = 0.02, 0.33
-#: how far (m) the swing foot leads its Hermite path early in swing (same profile as the lift)
-SWING_LEAD = 0.05
-#: how far (m) the swing foot lags its Hermite path late in swing, and where in the swing the
-#: lag peaks (profile u^m (1 − u)⁴: C3 at heel strike). Without it the foot, whose septic path
-#: is flat for its last ~15 %, reached its footprint early and waited there while the hip caught
-#: up: the swing leg straightened ~60 ms before heel strike and flexed again, and the body was
-#: thrown up (vertical force bursts of 1.5–1.9 BW, a 40 ms transient in the hip moment). Too
-#: much lag and the foot falls back and catches up again: at 0.08 m its forward speed had a
-#: second peak late in swing (1.5 → 2.3 m/s at 60–80 % of swing; people's has one, measured on
-#: c3d.org's Qualisys sample), and the catching-up put a 1.7 N·m/kg transient into the other
-#: leg's hip moment at 40 % of its cycle, above its loading peak (with the trunk and head of
-#: :data:`UPPER_BODY`). At 0.06 m the second peak is half as high (1.7 → 2.1 m/s) and the
-#: transient stays below the loading peak (hip moment energy above 6 Hz 5 %, 8 % at 0.08 m);
-#: less lag brings the burst back (peak Fz 1.30, 1.32, 1.36 BW at 0.08, 0.06, 0.04 m; 1.25 m/s)
-LATE_LAG, LATE_PEAK = 0.06, 0.75
-#: how far (rad) the swing foot pitches up from its Hermite path early in swing (same profile)
-SWING_PITCH_UP = np.deg2rad(25.0)
-#: how far (rad) the swing foot pitches down about its ankle from its Hermite path late in
-#: swing, and where in the swing that peaks (profile u^m (1 − u)⁴, C3 at heel strike; the ankle's
-#: path is kept, the MTP joint and toes move). The pitch's septic runs from the toe-off state to
-#: the heel-strike state, rolling down at 430°/s; without it, it overshot to 36° toes up at 92 %
-#: of the cycle (a person's: 17–18°, c3d.org's Qualisys sample) and the ankle reached 30° of
-#: dorsiflexion in terminal swing; with it the foot is at 16° at 92 % and the ankle at 18°
-#: (14.6° with the heel off and heel-strike pitch of :data:`S_HO` and :data:`E_HS`)
-LATE_PITCH_DOWN, LATE_PITCH_PEAK = np.deg2rad(20.0), 0.8
+#: where the nominal COP reaches the MTP joint (phase of stance), and how far beyond it (m) it
+#: goes by toe off: it leaves the heel briskly, passes under the midfoot and reaches the
+#: metatarsal heads by the other foot's strike, as measured COP paths do (at 0.97 of the way by
+#: then, as before stop 29, the ankle moment in late stance was 2.1–2.2 N·m/kg against people's
+#: 1.2; the COP 16–20 cm ahead of the ankle)
+COP_AT_MTP, COP_BEYOND_MTP = 0.85, 0.045
 
 
-def _roll(x: J.Jet, rate: float) -> J.Jet:
-    """0 → 1 as x goes 0 → 1: zero slope and curvature at 0, slope ``rate`` (0 ≤ rate < 3) and
-    zero curvature at 1: x³(1 + c y + (3c − 3) y²) with y = 1 − x, c = 3 − rate."""
-    c = 3.0 - rate
-    y = 1.0 - x
-    return x * x * x * (1.0 + y * (c + (3.0 * c - 3.0) * y))
+def _stance_timing(tv: np.ndarray, p: WalkerParams, t0: float):
+    """For times ``tv`` (n,) and a foot striking at ``t0`` + kT: the stride index k, the time
+    since that strike (s), whether the foot is in stance, and the stance phase (0 … 1)."""
+    T, ts = p.stride_time, p.stance_fraction * p.stride_time
+    k = np.floor((tv - t0) / T)
+    tau = tv - t0 - k * T
+    return k, tau, tau <= ts, tau / ts
 
 
-def _power(x: J.Jet, m: float) -> J.Jet:
-    """x**m as a Jet, for x ≥ 0 and m ≥ 2 (smooth at 0)."""
-    xv = np.maximum(x.v, 0.0)
-    f1 = m * xv ** (m - 1.0)
-    f2 = m * (m - 1.0) * xv ** (m - 2.0)
-    return J.Jet(xv ** m, f1 * x.d, f2 * x.d * x.d + f1 * x.dd)
-
-
-def _bump(u: J.Jet, peak: float) -> J.Jet:
-    """u^m (1 − u)⁴ scaled to 1 at its peak ``peak`` ≥ 0.5 (m = 4·peak/(1 − peak) ≥ 4): a
-    late-swing bump with no jump up to the third derivative at either end (u ∈ [0, 1]);
-    ``_bump(1 − u, 1 − peak)`` is the early-swing one, u⁴ (1 − u)^m peaking at ``peak``."""
-    m = 4.0 * peak / (1.0 - peak)
-    om2 = (1.0 - u) * (1.0 - u)
-    return _power(u, m) * om2 * om2 * (1.0 / (peak ** m * (1.0 - peak) ** 4))
-
-
-def _septic_matrix() -> np.ndarray:
-    """Coefficients c4…c7 of the septic with given value, slope, curvature and third
-    derivative at 0 (c0…c3) and at 1: the inverse of the end conditions' 4 × 4 block."""
-    k = np.arange(4, 8)
-    rows = [np.ones(4), k, k * (k - 1), k * (k - 1) * (k - 2)]
-    return np.linalg.inv(np.array(rows, float))
-
-
-_SEPTIC = _septic_matrix()
-
-
-def _hermite7(u: J.Jet, a: J.Jet, b: J.Jet, ja: np.ndarray, jb: np.ndarray, duration: float) -> J.Jet:
-    """Septic Hermite from state ``a`` to state ``b`` over ``duration`` s, at normalised time
-    ``u`` ∈ [0, 1]: value, first and second time derivative from the Jets (matched exactly), and
-    the third derivatives ``ja``, ``jb`` (arrays), so the path is C3 through both ends."""
-    T = duration
-    c0, c1, c2, c3 = a.v, a.d * T, a.dd * T ** 2 / 2.0, ja * T ** 3 / 6.0
-    # what the end conditions at 1 still need once c0…c3 are in place
-    r = np.stack([b.v - (c0 + c1 + c2 + c3), b.d * T - (c1 + 2 * c2 + 3 * c3),
-                  b.dd * T ** 2 - (2 * c2 + 6 * c3), jb * T ** 3 - 6 * c3])
-    c_hi = np.tensordot(_SEPTIC, r, axes=(1, 0))             # (4, n, ...)
-    coeffs = [c0, c1, c2, c3, *c_hi]
-    uu = u if a.v.ndim == 1 else u.expand(-1)
-    out = J.const(coeffs[-1])
-    for ck in coeffs[-2::-1]:                                # Horner
-        out = out * uu + ck
-    return out
-
-
-def _stance_end(at: float, k, p: WalkerParams, geo: Geometry, side: str, x0: float, slip,
-                h: float = 1e-4):
-    """The state of stance ``k`` at its phase ``at`` (0: heel strike, 1: toe off) that a swing
-    starts from or ends in: the MTP joint's position and the foot elevation as Jets (value,
-    velocity, acceleration, exact), and their third time derivatives, by a one-sided difference
-    of the exact accelerations. ``k`` (one per time) takes a few values (one per stride): each
-    is evaluated once."""
-    ts = p.stance_fraction * p.stride_time
-    ku, inv = np.unique(np.asarray(k, float), return_inverse=True)
-    n = ku.shape
-    states = []
-    for s0 in (at, at + (h if at == 0 else -h)):
-        sj = J.Jet(np.full(n, s0), np.full(n, 1.0 / ts), np.zeros(n))
-        R, A, e, _, _ = _stance(sj, ku, p, geo, side, x0, slip)
-        states.append((apply(R, A, geo.mtp), e))
-    (M, e), (M_h, e_h) = states
-    sgn = 1.0 if at == 0 else -1.0
-    inv = inv.reshape(np.shape(k))
-    return (M[inv], e[inv], (sgn * (M_h.dd - M.dd) / (h * ts))[inv],
-            (sgn * (e_h.dd - e.dd) / (h * ts))[inv])
-
-
-def _stance(s: J.Jet, k: np.ndarray, p: WalkerParams, geo: Geometry, side: str, x0: float,
-            slip: "SlipSpec | None"):
-    """The foot in stance ``k`` at stance phase ``s`` (a Jet in time): heel rocker, foot flat,
-    forefoot rocker with the toes flat. Returns Jets: R, ankle, elevation, the toe-out yaw
-    rotation and the heel's footprint (where it lies when flat)."""
-    ts = p.stance_fraction * p.stride_time
-    n = s.shape
-    y_side = (0.5 if side == "left" else -0.5) * p.step_width
-    yaw = np.deg2rad(p.toe_out_deg) * (1 if side == "left" else -1)
-    Rz = rot("z", J.const(np.full(n, yaw)))
-    stride = 0.0 if p.treadmill else p.stride_length
-    tau = s * ts                                       # time since this stance's heel strike
-    slide = tau * (-p.speed) if p.treadmill else J.const(np.zeros(n))
-    if slip is not None and slip.side == side:
-        slide = slide + slip.displacement(tau, k)
-    x5 = clip01((s - S_RO) * (1.0 / (1.0 - S_RO)))
-    ro = x5 * x5 * x5 * RO_DIST
-    P_heel = J.stack([J.const(x0 + k * stride) + slide + ro * np.cos(yaw), ro * np.sin(yaw) + np.full(n, y_side),
-                      J.const(np.zeros(n))], -1)
-    x1 = clip01(s * (1.0 / S_FF))
-    x3 = clip01((s - S_HO) * (1.0 / (1.0 - S_HO)))
-    # the heel rocker starts rolling without angular acceleration and lands flat at rest; the
-    # forefoot rocker leaves flat at rest and is still rolling at toe off
-    e = E_HS * _roll(1.0 - x1, HEEL_ROLL_RATE) + E_TO * _roll(x3, TOE_ROLL_RATE)
-    R = J.matmul(Rz, rot("y", -e))
-    P_mtp_flat = P_heel + J.matmul(Rz, vec(np.broadcast_to(geo.mtp - geo.heel, n + (3,))))
-    A_heel = P_heel - J.matmul(R, vec(np.broadcast_to(geo.heel, n + (3,))))
-    A_mtp = P_mtp_flat - J.matmul(R, vec(np.broadcast_to(geo.mtp, n + (3,))))
-    return R, where(s.v <= S_HO, A_heel, A_mtp), e, Rz, P_heel
+def nominal_cop_local(s: np.ndarray, side: str, geo: Geometry):
+    """The nominal COP under a foot at stance phases ``s``, in its foot frame (x from the ankle,
+    lateral positive to the foot's outside... here + to the left): heel + 2 cm → MTP joint by
+    :data:`COP_AT_MTP` → :data:`COP_BEYOND_MTP` beyond it at toe off; lateral to medial by
+    1.6 cm. Returns (x, y) arrays."""
+    s = np.clip(s, 0.0, 1.0)
+    a = COP_AT_MTP
+    prog = 1.0 - (1.0 - np.clip(s / a, 0.0, 1.0)) ** 2
+    x = geo.heel[0] + 0.02 + (geo.mtp[0] - geo.heel[0] - 0.02) * prog + COP_BEYOND_MTP * np.clip((s - a) / (1 - a), 0, 1)
+    y = (1 if side == "left" else -1) * (0.008 - 0.016 * s)
+    return x, y
 
 
 def foot_path(t: J.Jet, p: WalkerParams, geo: Geometry, side: str, *, x0: float, t0: float,
               slip: "SlipSpec | None" = None) -> FootPath:
-    """Pose of one foot and its toes over time (see the module docstring).
-
-    Stance (:func:`_stance`) rolls over the heel, lies flat and rolls over the forefoot; the foot
-    strikes while rolling down and leaves while rolling up, as feet do. Swing is a septic
-    Hermite in time of the MTP joint's position and of the foot elevation from the toe-off
-    state to the next heel-strike state (:func:`_stance_end`: value, velocity, acceleration,
-    jerk), so the path is C3 through both events, plus the early-swing :data:`LIFT`,
-    :data:`SWING_LEAD` and :data:`SWING_PITCH_UP` and the late-swing :data:`LATE_LAG` and
-    :data:`LATE_PITCH_DOWN` (about the ankle, whose path it keeps); the toes go from flat to in
-    line with the foot, never pointing down.
+    """Pose of one foot and its toes over time: the solved gait's (:mod:`gaitlab.synth.gait`),
+    the left foot's path, the right's mirrored, striking at ``t0`` + kT with its heel at ``x0``
+    + k·stride (on a treadmill at ``x0``, carried back by the belt). A ``slip`` of this foot
+    carries it forward in its slipping stance, and its swing back to its next footprint.
     """
-    T, ts = p.stride_time, p.stance_fraction * p.stride_time
-    t_sw = T - ts
+    from .gait import people_gait
+    T = p.stride_time
     tv = t.v
-    k = np.floor((tv - t0) / T)
-    tau = tv - t0 - k * T                              # time since this cycle's heel strike
-    stance = tau <= ts
-    t_hs = t0 + k * T
-    s = (t - t_hs) * (1.0 / ts)
-    R_st, A_st, _, Rz, P_heel = _stance(s, k, p, geo, side, x0, slip)
-    mtp_st = apply(R_st, A_st, geo.mtp)
-    R_toes_st = where(s.v < S_FF, R_st, Rz)             # toes follow the foot until it lies flat
-
-    # swing: from the state at this stance's toe off to the state at the next heel strike
     n = t.shape
-    M0, e0, jM0, je0 = _stance_end(1.0, k, p, geo, side, x0, slip)
-    M1, e1, jM1, je1 = _stance_end(0.0, k + 1, p, geo, side, x0, slip)
-    u = clip01((t - (t_hs + ts)) * (1.0 / t_sw))
-    # the MTP joint (the foot's lowest point after toe off) by Hermite, lifted early in swing
-    # (u⁴(1 − u)^m: no third-derivative jump at toe off either)
-    early = _bump(1.0 - u, 1.0 - LIFT_PEAK)
-    bump = early * LIFT
-    lead = early * SWING_LEAD - _bump(u, LATE_PEAK) * LATE_LAG
-    fwd = Rz.v[:, :, 0]                                  # the foot's forward direction
-    M_sw = _hermite7(u, M0, M1, jM0, jM1, t_sw) + J.stack([lead * fwd[:, 0], lead * fwd[:, 1], bump], -1)
-    e_sw = _hermite7(u, e0, e1, je0, je1, t_sw) + early * SWING_PITCH_UP
-    mtp_local = vec(np.broadcast_to(geo.mtp, n + (3,)))
-    A_sw = M_sw - J.matmul(J.matmul(Rz, rot("y", -e_sw)), mtp_local)
-    # late in swing the foot pitches down about its ankle (the ankle's path is kept)
-    R_sw = J.matmul(Rz, rot("y", -(e_sw - _bump(u, LATE_PITCH_PEAK) * LATE_PITCH_DOWN)))
-    M_sw = A_sw + J.matmul(R_sw, mtp_local)
-    mtp_sw = M_sw
-    # toes: flat and at rest at toe off, in line with the foot at heel strike, never pointing down
-    zero = J.const(np.zeros(n))
-    e_toes = _hermite7(u, zero, e1, np.zeros(n), je1, t_sw)
-    R_toes_sw = J.matmul(Rz, rot("y", -e_toes))
-
-    R = where(stance, R_st, R_sw)
-    ankle = where(stance, A_st, A_sw)
-    mtp = where(stance, mtp_st, mtp_sw)
-    R_toes = where(stance, R_toes_st, R_toes_sw)
-    # nominal COP: heel → MTP → under the hallux, lateral to medial by ~1.5 cm; it leaves the
-    # heel briskly and dwells under the forefoot, as measured COP paths do
-    sv = np.where(stance, np.clip(s.v, 0, 1), np.nan)
-    prog = 1.0 - (1.0 - sv) ** 2
-    x_rel = geo.heel[0] + 0.02 + (geo.mtp[0] + 0.045 - geo.heel[0] - 0.02) * prog
-    lat = (1 if side == "left" else -1) * (0.008 - 0.016 * sv)
-    local = np.column_stack([x_rel, lat, np.zeros_like(sv)])
-    cop = P_heel.v + np.einsum("nij,nj->ni", Rz.v, local - np.array([geo.heel[0], 0, 0]))
-    cop[:, 2] = 0.0
+    ankle, R, R_toes = people_gait(p).foot(tv - t0)
+    if side == "right":
+        f = np.array([1.0, -1.0, 1.0])
+        ankle = J.Jet(ankle.v * f, ankle.d * f, ankle.dd * f)
+        R, R_toes = _mirror(R), _mirror(R_toes)
+    k, tau, stance, s = _stance_timing(tv, p, t0)
+    shift = J.const(np.full(n, x0))
+    if p.treadmill:                    # the gait seen from the belt: carried back at its speed
+        shift = shift - (t - t0) * p.speed
+    if slip is not None and slip.side == side:
+        tj = t - J.const(t0 + k * T)
+        D = slip.displacement(tj, k)                               # in the slipping stance
+        u_sw = clip01((tj - p.stance_fraction * T) * (1.0 / ((1 - p.stance_fraction) * T)))
+        back = (1.0 - _s7(u_sw)) * (slip.distance * (k == slip.stride))      # its swing back
+        shift = shift + where(stance, D, back)
+    off = J.stack([shift, J.const(np.zeros(n)), J.const(np.zeros(n))], -1)
+    ankle = ankle + off
+    mtp = apply(R, ankle, geo.mtp)
+    yaw = np.deg2rad(p.toe_out_deg) * (1 if side == "left" else -1)
+    x_rel, lat = nominal_cop_local(s, side, geo)
+    heel_x = shift.v + k * p.stride_length           # the footprint's heel (on a treadmill x0 − vτ)
+    cop = np.column_stack([heel_x + np.cos(yaw) * (x_rel - geo.heel[0]) - np.sin(yaw) * lat,
+                           (0.5 if side == "left" else -0.5) * p.step_width + np.sin(yaw) * (x_rel - geo.heel[0])
+                           + np.cos(yaw) * lat, np.zeros(len(tv))])
     cop[~stance] = np.nan
     ks = np.arange(np.floor((tv[0] - t0) / T) - 1, np.floor((tv[-1] - t0) / T) + 2)
     strikes = t0 + ks * T
-    return FootPath(R=R, ankle=ankle, R_toes=R_toes, mtp=mtp, in_stance=stance, stance_s=sv,
-                    nominal_cop=cop, strikes=strikes, offs=strikes + ts)
+    return FootPath(R=R, ankle=ankle, R_toes=R_toes, mtp=mtp, in_stance=stance,
+                    stance_s=np.where(stance, np.clip(s, 0, 1), np.nan), nominal_cop=cop, strikes=strikes,
+                    offs=strikes + p.stance_fraction * T)
+
+
+def _mirror(R: J.Jet) -> J.Jet:
+    """M R M with M = diag(1, −1, 1): a rotation seen in the mirror y → −y."""
+    f = np.array([1.0, -1.0, 1.0])
+    f = f[:, None] * f[None, :]
+    return J.Jet(R.v * f, R.d * f, R.dd * f)
+
+
+def _s7(u: J.Jet) -> J.Jet:
+    """Septic smoothstep 35u⁴ − 84u⁵ + 70u⁶ − 20u⁷ (C3 at 0 and 1)."""
+    u2 = u * u
+    return u2 * u2 * (35.0 + u * (-84.0 + u * (70.0 - 20.0 * u)))
 
 
 def _feet(t: J.Jet, p: WalkerParams, geo: Geometry, *, x_start: float, t0: float, slip) -> dict:
@@ -625,13 +482,11 @@ def body_kinematics(t: J.Jet, p: WalkerParams, geo: Geometry, pelvis_xy: J.Jet, 
     """All segment poses for a given pelvis path (the solve provides it); ``rotations``: those of
     :func:`upper_rotations` at ``t``, if already computed."""
     R = dict(upper_rotations(t, p) if rotations is None else rotations)
-    R_p, R_t = R["pelvis"], R["trunk"]
+    R_p = R["pelvis"]
     origin_p = _pelvis_origin(pelvis_xy, pelvis_z)
     hips = _hips(R_p, geo, origin_p)
-    O = {"pelvis": origin_p}
+    O = _upper_origins(R, origin_p, geo)
     reach = 0.0
-    O["trunk"] = apply(R_p, origin_p, geo.lumbar)
-    O["head"] = apply(R_t, O["trunk"], geo.neck)
     for side, sg in (("left", "_l"), ("right", "_r")):
         fp = feet[side]
         hip = hips[side]
@@ -642,10 +497,19 @@ def body_kinematics(t: J.Jet, p: WalkerParams, geo: Geometry, pelvis_xy: J.Jet, 
         R["shank" + sg], O["shank" + sg] = R_sh, knee
         R["foot" + sg], O["foot" + sg] = fp.R, fp.ankle
         R["toes" + sg], O["toes" + sg] = fp.R_toes, fp.mtp
-        sh = apply(R_t, O["trunk"], geo.shoulder[side])
+    return Kinematics(R=R, origin=O, feet=feet, reach_max=reach)
+
+
+def _upper_origins(R: dict, origin_p: J.Jet, geo: Geometry) -> dict:
+    """Origins (segment → Jet (n, 3)) of the pelvis, trunk, head and arms, from their rotations
+    ``R`` (:func:`upper_rotations`) and the pelvis origin."""
+    O = {"pelvis": origin_p, "trunk": apply(R["pelvis"], origin_p, geo.lumbar)}
+    O["head"] = apply(R["trunk"], O["trunk"], geo.neck)
+    for side, sg in (("left", "_l"), ("right", "_r")):
+        sh = apply(R["trunk"], O["trunk"], geo.shoulder[side])
         O["upper_arm" + sg] = sh
         O["forearm" + sg] = apply(R["upper_arm" + sg], sh, [0, 0, -geo.lengths["upper_arm"]])
-    return Kinematics(R=R, origin=O, feet=feet, reach_max=reach)
+    return O
 
 
 @dataclass
@@ -868,61 +732,29 @@ def _loads(t: np.ndarray, p: WalkerParams, feet: dict, dyn: Dynamics):
     return out_f, out_c, out_t, w["left"], delta, nominal
 
 
-#: target knee flexion (deg) of the leg that bears the body, against its stance phase: 5° at
-#: heel strike, the loading-response peak, near extension in mid-stance, flexing again as the
-#: other foot lands (normal walking, e.g. Perry & Burnfield 2010)
-KNEE_TARGET = ((0.0, 5.0), (0.22, 17.0), (0.45, 9.0), (0.62, 5.0), (0.84, 14.0), (1.0, 30.0))
-#: penalty (s⁴) on the pelvis height's second derivative: harmonics of angular frequency ω
-#: are kept by 1 / (1 + μω⁴) (the step frequency by 0.82, its second harmonic by 0.22)
+#: penalty (s⁴) on the pelvis height's second derivative where a slip or pull makes a leg cap
+#: it: harmonics of angular frequency ω are kept by 1 / (1 + μω⁴)
 PELVIS_Z_SMOOTHING = 1e-5
 #: solve iterations on which the pelvis height is refitted, and how far each refit moves it
 #: towards the fit (the horizontal path follows between refits)
 REFITS, RELAX = (2, 3, 4, 5, 6), 0.7
-#: least knee flexion (deg) a leg in stance is given: the pelvis is lowered where it would be
-#: straighter. At 4° the trailing leg came to 4.2° just after its heel rose (0.74 of stance):
-#: its hip–ankle distance 0.5 mm short of full reach, where IK is near-singular, so the knee
-#: stopped and turned at 14 500 °/s² (a person's knee ~5 000 at heel strike), the largest
-#: high-frequency source of the body's angular momentum; at 6° it turns at 9 100 °/s² (7 900
-#: with the earlier heel off of :data:`S_HO`)
-KNEE_FLOOR_DEG = 6.0
-#: the same for a leg in swing: a leg driven by its ankle's path near full extension turns its
-#: knee ever faster (IK is singular there), so swing stops short of it
-SWING_KNEE_FLOOR_DEG = 8.0
+#: least knee flexion (deg) any leg is given: the pelvis is lowered where a leg would be
+#: straighter (the solved gait's legs keep ≥ 3°, :data:`gaitlab.synth.gait.KNEE_MIN_DEG`; a
+#: slip's sliding foot needs the pelvis lower)
+KNEE_FLOOR_DEG = 1.5
 
 
-def _knee_target(s: np.ndarray) -> np.ndarray:
-    """:data:`KNEE_TARGET` at stance phases ``s``: a cubic smoothstep between its points (flat
-    at each, so the target never overshoots them)."""
-    xs, ys = np.array(KNEE_TARGET).T
-    s = np.clip(s, 0.0, 1.0)
-    i = np.clip(np.searchsorted(xs, s, side="right") - 1, 0, len(xs) - 2)
-    u = (s - xs[i]) / (xs[i + 1] - xs[i])
-    return ys[i] + (ys[i + 1] - ys[i]) * u * u * (3.0 - 2.0 * u)
-
-
-def _pelvis_height_target(hips: dict, feet: dict, p: WalkerParams, geo: Geometry,
-                          z_now: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Pelvis heights (n,) that give the legs bearing the body their target knee flexion
-    (weighted by their share of the load, so it passes smoothly from one leg to the other in
-    double support), and the highest pelvis (n,) at which every leg still reaches its ankle
-    with :data:`KNEE_FLOOR_DEG` of flexion in stance and :data:`SWING_KNEE_FLOOR_DEG` in swing
-    (``hips``: side → hip centres (n, 3) with the pelvis origin at height ``z_now``; heights
-    move the whole body)."""
+def _pelvis_height_cap(hips: dict, feet: dict, geo: Geometry, z_now: np.ndarray) -> np.ndarray:
+    """The highest pelvis (n,) at which every leg still reaches its ankle with
+    :data:`KNEE_FLOOR_DEG` of flexion (``hips``: side → hip centres (n, 3) with the pelvis
+    origin at height ``z_now``; heights move the whole body)."""
     cap = np.full(z_now.shape, np.inf)
-    hz = {}
+    reach = _reach(geo, KNEE_FLOOR_DEG)
     for side in ("left", "right"):
-        fp = feet[side]
-        hip = hips[side]
-        ank = fp.ankle.v
+        hip, ank = hips[side], feet[side].ankle.v
         dxy2 = np.sum((hip[:, :2] - ank[:, :2]) ** 2, axis=1)
-        off = hip[:, 2] - z_now                                  # hip below the pelvis origin
-
-        def height(reach):
-            return ank[:, 2] + np.sqrt(np.maximum(reach ** 2 - dxy2, 1e-4)) - off
-        cap = np.minimum(cap, height(_reach(geo, np.where(fp.in_stance, KNEE_FLOOR_DEG, SWING_KNEE_FLOOR_DEG))))
-        hz[side] = height(_reach(geo, _knee_target(np.nan_to_num(fp.stance_s, nan=1.0))))
-    w_l = _weight_shift(p, feet)
-    return w_l * hz["left"] + (1.0 - w_l) * hz["right"], cap
+        cap = np.minimum(cap, ank[:, 2] + np.sqrt(np.maximum(reach ** 2 - dxy2, 1e-4)) - (hip[:, 2] - z_now))
+    return cap
 
 
 def _smooth_periodic(values: np.ndarray, period: float, mu: float) -> np.ndarray:
@@ -934,9 +766,11 @@ def _smooth_periodic(values: np.ndarray, period: float, mu: float) -> np.ndarray
 
 
 def _fit_pelvis_height(target: np.ndarray, cap: np.ndarray, period: float, mu: float) -> np.ndarray:
-    """A smooth periodic pelvis height near ``target`` and nowhere above ``cap``: the target is
-    lowered where its smoothed version overshoots the cap, a few times, then the whole curve
-    by what still overshoots."""
+    """A smooth periodic pelvis height near ``target`` and nowhere above ``cap``: the target
+    itself where it is under the cap; else it is lowered where its smoothed version overshoots
+    the cap, a few times, then the whole curve by what still overshoots."""
+    if np.all(target <= cap):
+        return target
     goal = np.minimum(target, cap)
     z = _smooth_periodic(goal, period, mu)
     for _ in range(8):
@@ -956,11 +790,13 @@ def generate_walk(p: WalkerParams, *, duration: float, rate: float, t0: float = 
     stride, or with a slip or pull the whole trial in whole strides, as one period in the
     walker's moving frame).
 
-    The pelvis height is refitted on the iterations :data:`REFITS`, once the horizontal path has
-    settled and again as it converges, so that the legs bearing the body follow a normal stance
-    knee pattern (:data:`KNEE_TARGET`), smoothed by :data:`PELVIS_Z_SMOOTHING` and lowered
-    wherever a leg would have less than :data:`KNEE_FLOOR_DEG` (stance) or
-    :data:`SWING_KNEE_FLOOR_DEG` (swing) of knee flexion; ``settle`` iterations follow.
+    The feet and the pelvis height are the solved gait's (:func:`gaitlab.synth.gait.people_gait`);
+    the pelvis's horizontal and lateral path is solved here so that the COP follows the nominal
+    path exactly. The height is refitted on the iterations :data:`REFITS`, once the horizontal
+    path has settled and again as it converges: it stays the gait's wherever every leg reaches
+    its foot with :data:`KNEE_FLOOR_DEG` of knee flexion, and is lowered, smoothed by
+    :data:`PELVIS_Z_SMOOTHING`, where one would not (a slip's sliding foot); ``settle``
+    iterations follow.
 
     With a ``pull``, the unperturbed walk is converged first and the pull brought in over four
     iterations (continuation). The walker resists it partly with its ankles: a share
@@ -984,22 +820,21 @@ def generate_walk(p: WalkerParams, *, duration: float, rate: float, t0: float = 
     t = J.time_jet(tg)
     v = 0.0 if p.treadmill else p.speed
     feet = _feet(t, p, geo, x_start=x_start, t0=t0, slip=slip)
-    # initial pelvis path: over the feet (the mean of their nominal COP paths in the walker's
-    # moving frame; the pelvis origin lies ~5 cm ahead of the COM), at the walking speed, at
-    # 90 % of its standing height and lowest in double support
-    cops = np.concatenate([feet[k].nominal_cop[:, 0] - v * (tg - t0) for k in ("left", "right")])
-    x = v * (tg - t0) + np.nanmean(cops) + 0.05
-    y = np.zeros(n_grid)
-    z = 0.9 * standing_height(geo) - 0.008 * p.height * np.cos(2 * (2 * np.pi / T) * (tg - t0))
+    # initial pelvis path, and its height's target: the solved gait's (its lateral sway too)
+    from .gait import people_gait
+    rots = upper_rotations(t, p)
+    o_gait = people_gait(p).pelvis_origin(tg - t0, upper_rotations(J.time_jet(tg - t0), p)).v
+    x = o_gait[:, 0] + x_start - (p.speed if p.treadmill else 0.0) * (tg - t0)
+    y = o_gait[:, 1]
+    z = z_gait = o_gait[:, 2]
     ext_full = pull.at(tg) if pull is not None else np.zeros((n_grid, 3))
     special = pull is not None or slip is not None
     # pelvis heights are refitted on these iterations (after the horizontal path has settled,
     # and again once a pull or slip is at full strength); `settle` more keep them fixed
     refit = set(REFITS) | ({7, 8, 9} if special else set())
     n_it = max(refit) + 1 + settle
-    floor = _reach(geo, KNEE_FLOOR_DEG - 1.0)
+    floor = _reach(geo, KNEE_FLOOR_DEG)
     # the pelvis, trunk, head and arm rotations and their ω, α: the same on every iteration
-    rots = upper_rotations(t, p)
     known = {name: angular(R) for name, R in rots.items()}
 
     def within_reach(xy, z):
@@ -1032,8 +867,8 @@ def generate_walk(p: WalkerParams, *, duration: float, rate: float, t0: float = 
             if it in refit:
                 zj = _trig_grid(z, period)
                 hips = _hips(rots["pelvis"], geo, _pelvis_origin(xy, zj))
-                target, cap = _pelvis_height_target({s: h.v for s, h in hips.items()}, feet, p, geo, zj.v)
-                z_fit = _fit_pelvis_height(target, cap, period, PELVIS_Z_SMOOTHING)
+                cap = _pelvis_height_cap({s: h.v for s, h in hips.items()}, feet, geo, zj.v)
+                z_fit = _fit_pelvis_height(z_gait, cap, period, PELVIS_Z_SMOOTHING)
                 z = z + RELAX * (z_fit - z)        # part-way: the horizontal path follows
             kin, z = within_reach(xy, z)
         point = apply(kin.R["trunk"], kin.origin["trunk"], pull.point).v if pull is not None else None
