@@ -192,20 +192,21 @@ def test_walking_hip_centres_lie_medial_of_the_asis(data, monkeypatch):
 
 
 def test_walking_score_under_soft_tissue_falls_back_to_the_regression(tmp_path):
-    """The synthetic lab with soft-tissue artefact (``LabConfig.soft_tissue`` = 0.02 m/rad: each
-    thigh cluster marker moves ~2 cm with the hip's and knee's flexion) reproduces what the
-    Qualisys walk showed. SCoRE over a walk with no functional trial puts the hips far from the
-    walker's true centres at residuals of 5–12 mm, and the model takes the Harrington regression
-    (5 mm from the truth on this walker) wherever SCoRE lies more than 30 mm from it. Over seeds
-    1–8 (16 hips) SCoRE was 16–69 mm off (mean 40), the model 5–29 mm (mean 11): 11 hips fell
-    back, and the 5 that kept SCoRE were 16–29 mm off. Here (seed 5, the module's): the left hip
-    keeps SCoRE (28 mm off), the right one falls back (SCoRE 46 mm off, the model 5 mm). The
-    model is never farther from the truth than SCoRE is, and never more than 30 mm plus the
-    regression's own error; with no soft tissue SCoRE is exact and kept
-    (``test_noise_free_angles_equal_truth``)."""
+    """The synthetic lab with soft-tissue artefact (``LabConfig.soft_tissue``: each thigh and
+    shank cluster marker moves on its segment with the hip's and knee's flexion) reproduces what
+    the Qualisys walk showed: SCoRE over a walk with no functional trial can put a hip far from
+    its true centre, and the model then takes the Harrington regression (5 mm from the truth on
+    this walker) wherever SCoRE lies more than 30 mm from it. The artefact is built to need
+    both outcomes: 0.01 m/rad on the left, whose SCoRE stays near (13 mm from the truth, kept),
+    0.04 on the right, whose SCoRE does not (134 mm; the model 5 mm). (At 0.02 on both sides,
+    over seeds 1–8, SCoRE was 16–69 mm off and the model 5–29 mm; which hips fell back depended on
+    the walker's gait: a more person-like one, branch s29-solved-gait, kept SCoRE on both of seed
+    5's hips, 17 and 27 mm off, and gives 9 and 110 mm here.) The model is never farther from the
+    truth than SCoRE is, and never more than 30 mm plus the regression's own error; with no soft
+    tissue SCoRE is exact and kept (``test_noise_free_angles_equal_truth``)."""
     import gaitlab
     from gaitlab.joints import score
-    folder = write_session(tmp_path / "sta", seed=5, lab=LabConfig(n_walks=1, soft_tissue=0.02),
+    folder = write_session(tmp_path / "sta", seed=5, lab=LabConfig(n_walks=1, soft_tissue=(0.01, 0.04)),
                            special_trials=False)
     z = _truth(folder, "walk01")
     assert np.abs(z["marker_soft_tissue"]).max() > 0.01

@@ -53,8 +53,9 @@ class LabConfig:
     #: soft-tissue artefact (m per rad; 0: none): each thigh and shank cluster marker moves on
     #: its segment by this much per radian of its two joints' flexion away from their trial means,
     #: along two directions of its own (drawn once per trial). At 0.02 a thigh marker moves ~16 mm
-    #: over a walk's hip flexion and ~20 mm over its knee flexion (thigh STA in walking: 1–3 cm)
-    soft_tissue: float = 0.0
+    #: over a walk's hip flexion and ~20 mm over its knee flexion (thigh STA in walking: 1–3 cm).
+    #: A pair (left, right) gives each side its own (one thigh's clusters on softer tissue)
+    soft_tissue: float | tuple[float, float] = 0.0
     n_walks: int = 3
     walk_strides: int = 4
     film_gain: float = 0.85               # film's summed force / true vertical force
@@ -164,11 +165,13 @@ def _on_soft_tissue(label: str) -> bool:
     return label[1:3] in ("TH", "SK")
 
 
-def _soft_tissue(kin, mset, labels, rng, amplitude: float) -> np.ndarray:
+def _soft_tissue(kin, mset, labels, rng, amplitude) -> np.ndarray:
     """Soft-tissue displacement (n, m, 3) m, lab frame, of the thigh and shank cluster markers
-    (:attr:`LabConfig.soft_tissue`): per marker, ``amplitude`` × the deviation of each of its
-    segment's two joints' flexion (rad) from its mean, along a unit direction of its own (in the
-    segment frame, drawn from ``rng``)."""
+    (:attr:`LabConfig.soft_tissue`): per marker, ``amplitude`` (m/rad; or (left, right)) × the
+    deviation of each of its segment's two joints' flexion (rad) from its mean, along a unit
+    direction of its own (in the segment frame, drawn from ``rng``: the same directions whatever
+    the amplitudes)."""
+    per_side = dict(zip(("l", "r"), np.broadcast_to(np.asarray(amplitude, float), (2,))))
     n = kin.R["pelvis"].shape[0]
     out = np.zeros((n, len(labels), 3))
     flexion = {}                           # (prox, dist) → deviation from its mean (n,), rad
@@ -188,7 +191,7 @@ def _soft_tissue(kin, mset, labels, rng, amplitude: float) -> np.ndarray:
         local = np.zeros((n, 3))
         for prox, dist in _SOFT_TISSUE_JOINTS[base]:
             u = rng.normal(size=3)
-            local += amplitude * np.outer(deviation(name(prox), name(dist)), u / np.linalg.norm(u))
+            local += per_side[sg] * np.outer(deviation(name(prox), name(dist)), u / np.linalg.norm(u))
         out[:, j] = np.einsum("nij,nj->ni", kin.R[seg].v, local)
     return out
 
@@ -203,7 +206,7 @@ def _markers(kin, mset, rng, lab: LabConfig, *, gaps: bool):
     for j, lab_ in enumerate(labels):
         seg, local = mset[lab_]
         clean[:, j] = kin.origin[seg].v + np.einsum("nij,j->ni", kin.R[seg].v, local)
-    soft = _soft_tissue(kin, mset, labels, rng, lab.soft_tissue) if lab.soft_tissue else None
+    soft = _soft_tissue(kin, mset, labels, rng, lab.soft_tissue) if np.any(lab.soft_tissue) else None
     noisy = clean + (0.0 if soft is None else soft) + rng.normal(0, lab.marker_noise, clean.shape)
     gap_mask = np.zeros(clean.shape[:2], bool)
     if gaps and lab.gap_markers:
