@@ -16,7 +16,7 @@ from .dynamics import GRAVITY, stance_mask
 
 __all__ = ["angular_momentum", "AngularMomentum", "normalise_momentum", "momentum_balance",
            "rcof", "rcof_peaks", "extrapolated_com", "placement_limit_sagittal",
-           "placement_limit_frontal", "recovery_cycles", "slip_measures", "slip_phases", "phase_runs",
+           "placement_limit_frontal", "recovery_cycles", "recovery_band_floor", "slip_measures", "slip_phases", "phase_runs",
            "SLIP_PHASES", "rolling_radius",
            "quasi_stiffness", "cycle_regions", "Balance", "balance_metrics"]
 
@@ -199,12 +199,26 @@ def placement_limit_frontal(time, *, com, H, toe_off: float, mid_swing: float, m
 
 # ------------------------------------------------------------------ recovery, slips, shapes
 
+def recovery_band_floor(baseline_curves: np.ndarray, *, sample_fraction: float) -> np.ndarray:
+    """The least half-width (n_points,) of the recovery band of :func:`recovery_cycles`, from the
+    baseline cycles' curves (n_baseline, n_points): 2 % of their mean curve's range (noise-free
+    cycles are nearly identical, so two of them give a poor SD), and at each point what moving
+    the cycle by one sample of event timing (``sample_fraction``: one sample interval over the
+    cycle's duration; events are timed to the sample) moves the mean curve,
+    |d mean / d phase| × ``sample_fraction``. Without the second a cycle whose events fell one
+    sample apart from the baseline's could read as unrecovered wherever H is steep."""
+    mean = np.asarray(baseline_curves, float).mean(axis=0)
+    slope = np.abs(np.gradient(mean, 1.0 / (len(mean) - 1)))
+    return np.maximum(0.02 * float(np.ptp(mean)), slope * sample_fraction)
+
+
 def recovery_cycles(curves: np.ndarray, *, baseline: int = 2, min_halfwidth: float = 0.0,
                     inside_fraction: float = 0.95) -> tuple[int | None, float]:
     """Cycles to recover after a perturbation, from time-normalised curves (n_cycles, 101).
 
     The band is the mean ± 2 SD of the first ``baseline`` cycles (half-width at least
-    ``min_halfwidth``); a cycle is inside when at least ``inside_fraction`` of its points are
+    ``min_halfwidth``, a number or one per point: :func:`recovery_band_floor`); a cycle is
+    inside when at least ``inside_fraction`` of its points are
     (a noise spike does not count as a perturbation). The first cycle leaving it is the
     perturbed one; the count runs from it to the first later cycle inside again (1: back
     within the next cycle).
@@ -618,6 +632,7 @@ def balance_metrics(trial, filtered_markers, wrenches, gait_events, joint_loads=
             fs, fo = ev.of("foot_strike", side), ev.of("foot_off", side)
             cfs, cfo = ev.of("foot_strike", other[side]), ev.of("foot_off", other[side])
             per_plane = {p: [] for p in PLANES}
+            durations = {p: [] for p in PLANES}
             for c, (t0, t1) in enumerate(zip(fs[:-1], fs[1:]), start=1):
                 if t0 < time[0] or t1 > time[-1]:
                     continue
@@ -626,6 +641,7 @@ def balance_metrics(trial, filtered_markers, wrenches, gait_events, joint_loads=
                     if not np.isfinite(y).all():
                         continue
                     per_plane[plane].append(y)
+                    durations[plane].append(t1 - t0)
                     curves += [dict(side=side, cycle=c, variable=f"wbam_{plane}", unit="1", percent=float(p), value=float(v))
                                for p, v in zip(np.linspace(0, 100, 101), y)]
                     rows.append(dict(side=side, cycle=c, metric=f"wbam_range_{plane}", unit="1", value=float(np.ptp(y))))
@@ -645,9 +661,11 @@ def balance_metrics(trial, filtered_markers, wrenches, gait_events, joint_loads=
                     cur = np.array(per_plane[plane])
                     if len(cur) > baseline_cycles + 1:
                         # two baseline cycles give a poor SD: the band is at least 2 % of
-                        # the baseline's range wide (noise-free cycles are nearly identical)
-                        n, dev = recovery_cycles(cur, baseline=baseline_cycles,
-                                                 min_halfwidth=0.02 * float(np.ptp(cur[:baseline_cycles].mean(axis=0))))
+                        # the baseline's range wide, and as wide as one sample of event timing
+                        floor = recovery_band_floor(
+                            cur[:baseline_cycles],
+                            sample_fraction=1.0 / (rate * float(np.mean(durations[plane][:baseline_cycles]))))
+                        n, dev = recovery_cycles(cur, baseline=baseline_cycles, min_halfwidth=floor)
                         rows.append(dict(side=side, metric=f"recovery_cycles_{plane}", unit="count",
                                          value=float(n) if n is not None else np.nan))
                         rows.append(dict(side=side, metric=f"recovery_peak_deviation_{plane}", unit="1", value=dev))

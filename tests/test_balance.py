@@ -11,7 +11,8 @@ import pytest
 
 import gaitlab
 from gaitlab.balance import (angular_momentum, balance_metrics, momentum_balance, placement_limit_frontal,
-                             placement_limit_sagittal, rcof, rcof_peaks, recovery_cycles, rolling_radius)
+                             placement_limit_sagittal, rcof, rcof_peaks, recovery_band_floor, recovery_cycles,
+                             rolling_radius)
 from gaitlab.dynamics import SegmentState, joint_loads
 from gaitlab.events import gait_events
 from gaitlab.forceplates import wrenches
@@ -334,9 +335,11 @@ def test_perturbation_recovery_and_slip(session):
     for side in ("left", "right"):
         fs = g.events.of("foot_strike", side)
         for k, plane in ((0, "frontal"), (1, "sagittal"), (2, "transverse")):
-            cur = np.array([np.interp(a + (e - a) * np.linspace(0, 1, 101), z["time"], Ht[:, k])
-                            for a, e in zip(fs[:-1], fs[1:]) if a >= z["time"][0] and e <= z["time"][-1]])
-            n, _ = recovery_cycles(cur, baseline=2, min_halfwidth=0.02 * np.ptp(cur[:2].mean(axis=0)))
+            cycles = [(a, e) for a, e in zip(fs[:-1], fs[1:]) if a >= z["time"][0] and e <= z["time"][-1]]
+            cur = np.array([np.interp(a + (e - a) * np.linspace(0, 1, 101), z["time"], Ht[:, k]) for a, e in cycles])
+            dt = float(np.median(np.diff(z["time"])))          # one sample of event timing
+            floor = recovery_band_floor(cur[:2], sample_fraction=dt / np.mean([e - a for a, e in cycles[:2]]))
+            n, _ = recovery_cycles(cur, baseline=2, min_halfwidth=floor)
             got = rows[(side, "", f"recovery_cycles_{plane}")]
             print(f"recovery {side} {plane}: {got} (truth {n})")
             if plane == "sagittal":       # the plane of the forward pull
