@@ -681,6 +681,14 @@ class Walk:
         return out
 
 
+#: height (m) above the COM of the point the feet's forces point at, as nearly as a squeeze
+#: between them allows, in double support (people's ground reactions point at a "virtual
+#: pivot" ~0.1–0.3 m above the COM; None: both feet carry a share of the same resultant)
+DS_VP_HEIGHT = 0.15
+#: the share of the load below which a foot's squeeze fades out
+DS_FADE = 0.2
+
+
 def _weight_shift(p: WalkerParams, feet: dict) -> np.ndarray:
     """Share (n,) of the vertical load on the left foot (see :func:`_loads`)."""
     T, ts = p.stride_time, p.stance_fraction * p.stride_time
@@ -729,6 +737,37 @@ def _loads(t: np.ndarray, p: WalkerParams, feet: dict, dyn: Dynamics):
         c[w[k] <= 0] = np.nan
         out_c[k] = c
         out_t[k] = T_total * w[k]
+    # double support: a horizontal squeeze ±s·û between the feet along the line joining their
+    # COPs (so the net force, the net COP and every moment stay exactly as they were), s making
+    # each foot's force point as nearly as it can at a point DS_VP_HEIGHT above the COM: the
+    # leading foot brakes while the trailing one pushes off, as people's do, instead of both
+    # carrying a share of the same resultant
+    both = (w["left"] > 0) & (w["right"] > 0)
+    if DS_VP_HEIGHT is not None and both.any():
+        cl, cr = out_c["left"][both], out_c["right"][both]
+        dc = cl - cr
+        dc[:, 2] = 0.0
+        u = dc / np.linalg.norm(dc, axis=1, keepdims=True)
+        vp = com[both] + np.array([0.0, 0.0, DS_VP_HEIGHT])
+        num = np.zeros(both.sum())
+        den = np.zeros(both.sum())
+        for k, sgn, c in (("left", 1.0, cl), ("right", -1.0, cr)):
+            e = vp - c
+            g = np.cross(out_f[k][both], e)
+            h = sgn * np.cross(u, e)
+            num += np.sum(g * h, axis=1)
+            den += np.sum(h * h, axis=1)
+        # faded in as the leading foot's share of the load grows to DS_FADE after its strike, and
+        # out over the trailing foot's last quarter of that (a foot with no load takes no
+        # horizontal force; the squeeze is down to ~0.003 BW there by itself), smoothly (C2)
+        sl = np.nan_to_num(feet["left"].stance_s, nan=9.0)[both]
+        sr = np.nan_to_num(feet["right"].stance_s, nan=9.0)[both]
+        share = np.where(sl < sr, w["left"][both], w["right"][both])
+        fade = (s5(J.const(np.clip(share / DS_FADE, 0.0, 1.0))).v
+                * s5(J.const(np.clip((1.0 - share) / (0.25 * DS_FADE), 0.0, 1.0))).v)
+        sq = -num / den * fade
+        out_f["left"][both] += sq[:, None] * u
+        out_f["right"][both] -= sq[:, None] * u
     return out_f, out_c, out_t, w["left"], delta, nominal
 
 
