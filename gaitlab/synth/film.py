@@ -52,9 +52,10 @@ def film_layout(geo: Geometry, side: str, *, rows: int = 60, cols: int = 20, pit
     mask = np.abs(v) <= half
     mx = geo.mtp[0]
     centres = {"heel": (geo.heel[0] + 0.026, 0.0), "forefoot": (mx - 0.02, 0.004 * lat),
-               "hallux": (mx + 0.040, -0.022 * lat), "toes": (mx + 0.030, 0.030 * lat)}
+               "hallux": (mx + 0.045, -0.022 * lat), "toes": (mx + 0.040, 0.030 * lat)}
     # hallux and lesser toes: their 1 %-of-peak contours (3.03 σ) stay 12 mm apart, so the
-    # region growing separates them even when both are loaded alike
+    # region growing separates them even when both are loaded alike; 4.5 and 4 cm ahead of the
+    # MTP joint (3–4 cm before stop 29 moved the joint back: beyond 80 % of the film either way)
     sigma = {"heel": (0.016, 0.013), "forefoot": (0.009, 0.022), "hallux": (0.0065, 0.0065),
              "toes": (0.005, 0.007)}
     return FilmLayout(rows, cols, pitch, T, centres, sigma, mask, xy)

@@ -97,12 +97,14 @@ class Geometry:
     ankle_height: float
 
 
-#: the MTP joint's distance ahead of the ankle, in foot lengths: c3d.org's Qualisys subject's
-#: metatarsal heads lie 0.106–0.109 m ahead of its ankle centres, 0.117 m scaled to 1.75 m, 0.44
-#: of the foot (foot anthropometry: ~0.45). At 0.60, as before stop 29, the forefoot lever put
-#: the late-stance COP 16–20 cm ahead of the ankle and the ankle moment at 2.1–2.5 N·m/kg
-#: (people's 1.2–1.5)
-MTP_FRACTION = 0.45
+#: the MTP joint's distance ahead of the ankle, in foot lengths. With the heel off, the COP
+#: cannot lie behind this pivot, so it sets the push-off lever and the late-stance ankle moment:
+#: at 0.60 (as before stop 29; 0.16 m at 1.75 m) the solved gait's ankle band is 0.78, at 0.57
+#: 0.88, at 0.55 0.94, at 0.52 0.98. c3d.org's Qualisys subject's metatarsal heads lie 0.44 of the
+#: foot ahead of its ankle centres (0.106–0.109 m; the first MTP joint lies further forward than
+#: the fifth). 0.55 keeps the synthetic film's toe pads beyond 80 % of its 0.305 m length, where
+#: the pipeline names them toes (:func:`gaitlab.synth.film.film_layout`)
+MTP_FRACTION = 0.55
 
 
 def geometry(p: WalkerParams) -> Geometry:
