@@ -277,22 +277,25 @@ class _Problem:
         self.m_p = 2 * len(_ks(Kp, True)) + 1
         self.n_par = 3 * self.m_k + 2 * self.m_p
 
+    # every method below takes one vector of unknowns (n_par,) or a batch (P, n_par): time is
+    # the last axis of a series (…, n) and the one before the last of a planar vector (…, n, 2)
     def unpack(self, x):
         m, mp = self.m_k, self.m_p
-        return x[:m], x[m:2 * m], x[2 * m:3 * m], x[3 * m:3 * m + mp], x[3 * m + mp:3 * m + 2 * mp]
+        return (x[..., :m], x[..., m:2 * m], x[..., 2 * m:3 * m], x[..., 3 * m:3 * m + mp],
+                x[..., 3 * m + mp:3 * m + 2 * mp])
 
     def angles(self, x):
         out = {}
         for name, a in zip(("thigh", "knee", "pitch"), self.unpack(x)[:3]):
             r = self.ref[name]
-            out[name] = tuple(r[o] + self.B[o] @ a for o in range(3))
+            out[name] = tuple(r[o] + a @ self.B[o].T for o in range(3))
         return out
 
     def mid(self, x):
         b_x, b_z = self.unpack(x)[3:]
         v = self.p.speed
-        mx = (self.Bp[0] @ b_x + v * self.u * self.T, self.Bp[1] @ b_x + v, self.Bp[2] @ b_x)
-        return mx, tuple(self.Bp[o] @ b_z for o in range(3))
+        mx = (b_x @ self.Bp[0].T + v * self.u * self.T, b_x @ self.Bp[1].T + v, b_x @ self.Bp[2].T)
+        return mx, tuple(b_z @ self.Bp[o].T for o in range(3))
 
     def leg(self, x, shift: int = 0):
         """Planar kinematics (value, velocity, acceleration) of the left leg, or of the right
@@ -300,10 +303,10 @@ class _Problem:
         ang = self.angles(x)
         mx, mz = self.mid(x)
 
-        def roll(a):
-            return np.roll(a, shift, axis=0) if shift else a
+        def roll(a, axis=-1):
+            return np.roll(a, shift, axis=axis) if shift else a
         th, kn, e = ([roll(a) for a in ang[k]] for k in ("thigh", "knee", "pitch"))
-        off = [roll(a) for a in self.off]
+        off = [roll(a, -2) for a in self.off]
         hip = [np.stack([mx[o], mz[o]], -1) + off[o] for o in range(3)]
         sh = [th[o] - kn[o] for o in range(3)]
 
@@ -337,19 +340,19 @@ class _Problem:
         return dict(knee_flexion=kn[0], heel=local(ankle, e, geo.heel)[0], mtp=mtp[0], com=com, alpha=alpha)
 
     def cop_x(self, x, legs) -> np.ndarray:
-        """The sagittal COP (n,) of the whole body's dynamics (zero moment about it, floor z = 0)."""
+        """The sagittal COP (…, n) of the whole body's dynamics (zero moment about it, floor z = 0)."""
         mx, mz = self.mid(x)
-        num, den = np.zeros(self.n), np.zeros(self.n)
+        num, den = -self.up_Hdot_y, 0.0
         for m, c, a in self.up:
             X, Z, AX, AZ = c[:, 0] + mx[0], c[:, 2] + mz[0], a[:, 0] + mx[2], a[:, 2] + mz[2]
-            num += m * (X * (AZ + G) - Z * AX)
-            den += m * (AZ + G)
-        num -= self.up_Hdot_y
+            num = num + m * (X * (AZ + G) - Z * AX)
+            den = den + m * (AZ + G)
         for L in legs:
             for s, (cv, _, ca) in L["com"].items():
                 sp = self.seg[s + "_l"]
-                num += sp.mass * (cv[:, 0] * (ca[:, 1] + G) - cv[:, 1] * ca[:, 0]) - sp.inertia[1, 1] * L["alpha"][s]
-                den += sp.mass * (ca[:, 1] + G)
+                num = num + sp.mass * (cv[..., 0] * (ca[..., 1] + G) - cv[..., 1] * ca[..., 0]) \
+                    - sp.inertia[1, 1] * L["alpha"][s]
+                den = den + sp.mass * (ca[..., 1] + G)
         return num / den
 
     def flat_mtp(self):
@@ -358,19 +361,28 @@ class _Problem:
 
     def residuals(self, x) -> np.ndarray:
         L, R = self.leg(x), self.leg(x, self.n // 2)
-        hx, hz = L["heel"][:, 0], L["heel"][:, 1]
-        mx, mz = L["mtp"][:, 0], L["mtp"][:, 1]
+        hx, hz = L["heel"][..., 0], L["heel"][..., 1]
+        mx, mz = L["mtp"][..., 0], L["mtp"][..., 1]
         fx, fz = self.flat_mtp()
         h, m, sw = self.heel_on, self.mtp_on, ~self.stance
-        r = [W_PLANTED * hx[h], W_PLANTED * hz[h], W_PLANTED * (mx[m] - fx), W_PLANTED * (mz[m] - fz)]
+        r = [W_PLANTED * hx[..., h], W_PLANTED * hz[..., h], W_PLANTED * (mx[..., m] - fx),
+             W_PLANTED * (mz[..., m] - fz)]
         a_t, a_k, a_e, b_x, b_z = self.unpack(x)
         for a in (a_t, a_k, a_e):
-            r += [W_ANGLE * (self.B[0] @ a), W_SMOOTH * (self.B2n @ a)]
-        r += [W_PELVIS_ACC * (self.Bp[2] @ b_x), W_PELVIS_ACC * (self.Bp[2] @ b_z)]
-        r += [W_PLANTED * np.minimum(0.0, hz[sw] - CLEARANCE), W_PLANTED * np.minimum(0.0, mz[sw] - fz - CLEARANCE)]
+            r += [W_ANGLE * (a @ self.B[0].T), W_SMOOTH * (a @ self.B2n.T)]
+        r += [W_PELVIS_ACC * (b_x @ self.Bp[2].T), W_PELVIS_ACC * (b_z @ self.Bp[2].T)]
+        r += [W_PLANTED * np.minimum(0.0, hz[..., sw] - CLEARANCE),
+              W_PLANTED * np.minimum(0.0, mz[..., sw] - fz - CLEARANCE)]
         r += [0.1 * W_PLANTED * np.minimum(0.0, L["knee_flexion"] - np.deg2rad(KNEE_MIN_DEG))]
         r.append(W_COP * (self.cop_x(x, (L, R)) - self.cop_target))
-        return np.concatenate(r)
+        return np.concatenate(r, axis=-1)
+
+    def jacobian(self, x) -> np.ndarray:
+        """Forward-difference Jacobian (n_res, n_par), all the unknowns' perturbations evaluated
+        in one batch (one pass through the vectorised residuals instead of n_par)."""
+        h = 1.4901161193847656e-08 * np.maximum(1.0, np.abs(x))
+        r0 = self.residuals(x)
+        return ((self.residuals(x[None, :] + np.diag(h)) - r0) / h[:, None]).T
 
     def initial(self) -> np.ndarray:
         """No corrections; the hip midpoint over the mean heel footprint at people's height."""
@@ -396,7 +408,7 @@ def people_gait(p) -> PeopleGait:
     # the last bit (the session's files are byte-identical from run to run)
     with threadpool_limits(limits=1):
         pr = _Problem(p)
-        res = least_squares(pr.residuals, pr.initial(), method="trf", x_scale="jac")
+        res = least_squares(pr.residuals, pr.initial(), jac=pr.jacobian, method="trf", x_scale="jac")
         x = res.x
         ang = pr.angles(x)
     mx, mz = pr.mid(x)
