@@ -201,15 +201,17 @@ def placement_limit_frontal(time, *, com, H, toe_off: float, mid_swing: float, m
 
 def recovery_band_floor(baseline_curves: np.ndarray, *, sample_fraction: float) -> np.ndarray:
     """The least half-width (n_points,) of the recovery band of :func:`recovery_cycles`, from the
-    baseline cycles' curves (n_baseline, n_points): 2 % of their mean curve's range (noise-free
-    cycles are nearly identical, so two of them give a poor SD), and at each point what moving
-    the cycle by one sample of event timing (``sample_fraction``: one sample interval over the
-    cycle's duration; events are timed to the sample) moves the mean curve,
-    |d mean / d phase| × ``sample_fraction``. Without the second a cycle whose events fell one
-    sample apart from the baseline's could read as unrecovered wherever H is steep."""
+    baseline cycles' curves (n_baseline, n_points) over phases 0…1: 2 % of their mean curve's
+    range (noise-free cycles are nearly identical, so two of them give a poor SD), and at each
+    point how far the mean curve moves when the cycle is shifted by one sample of event timing
+    either way (``sample_fraction``: one sample interval over the cycle's duration; events are
+    timed to the sample). Without the second a cycle whose events fell one sample apart from the
+    baseline's could read as unrecovered wherever H is steep or sharply peaked."""
     mean = np.asarray(baseline_curves, float).mean(axis=0)
-    slope = np.abs(np.gradient(mean, 1.0 / (len(mean) - 1)))
-    return np.maximum(0.02 * float(np.ptp(mean)), slope * sample_fraction)
+    phase = np.linspace(0.0, 1.0, len(mean))
+    moved = np.maximum(np.abs(np.interp(phase + sample_fraction, phase, mean) - mean),
+                       np.abs(np.interp(phase - sample_fraction, phase, mean) - mean))
+    return np.maximum(0.02 * float(np.ptp(mean)), moved)
 
 
 def recovery_cycles(curves: np.ndarray, *, baseline: int = 2, min_halfwidth: float = 0.0,

@@ -377,6 +377,25 @@ def test_perturbation_recovery_and_slip(session):
     assert rows[("", "", "slip_phase_s3_duration")] > 0 and rows[("", "", "slip_phase_s4_duration")] > 0
 
 
+def test_recovery_band_allows_one_sample_of_event_timing():
+    """Cycles of one steep curve (a sharp peak, 4 % of the cycle wide) cut one sample of event
+    timing early or late (1 % of the cycle: 10 ms in a 1 s cycle at 100 Hz) are unperturbed:
+    with :func:`recovery_band_floor` no cycle leaves the band (0), while a band of 2 % of the
+    range alone calls the shifted cycles perturbed and never recovered (None). A cycle raised by
+    10 % of the range leaves both bands, and the cycles after it, back on the curve, count 1."""
+    phase = np.linspace(0, 1, 101)
+
+    def curve(shift):
+        return np.exp(-0.5 * ((phase - 0.3 - shift) / 0.02) ** 2)
+    cycles = np.array([curve(0.0), curve(0.0), curve(0.01), curve(-0.01), curve(0.01)])
+    floor = recovery_band_floor(cycles[:2], sample_fraction=0.01)
+    assert recovery_cycles(cycles, baseline=2, min_halfwidth=floor)[0] == 0
+    assert recovery_cycles(cycles, baseline=2, min_halfwidth=0.02)[0] is None
+    bumped = cycles.copy()
+    bumped[2] = curve(0.0) + 0.1
+    assert recovery_cycles(bumped, baseline=2, min_halfwidth=floor)[0] == 1
+
+
 def test_rolling_radius_of_a_circle():
     """The circle fit returns the radius of points on an arc, exactly without noise."""
     a = np.linspace(-0.6, 0.6, 30)
