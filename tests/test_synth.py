@@ -319,12 +319,6 @@ def _sagittal_angles(z, side: str):
     return knee, ankle
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "the walker's knee lands at 17.3–17.7° on walk01 (people ~5°) and its ankle reaches ~17° "
-    'of dorsiflexion late in swing (people 0–5°): at the strike the pelvis height is held by '
-    "the trailing leg, which sits at its knee floor just before it; raising that leg's heel "
-    'sooner lets the leading knee land at 11° but crouches the stance knee to 23° at 40 % of '
-    'the cycle (docs/walker_vs_people.md §1)'))
 def test_walker_swing_ends_like_walking(overground):
     """Terminal swing as in people (:func:`_swing_ends_like_walking`)."""
     z = _truth(overground, "walk01")
@@ -471,6 +465,26 @@ def test_upper_body_is_the_measured_one(schwartz_free, qualisys_body):
     assert worst <= 0.0051, worst
 
 
+@pytest.mark.shared_data
+def test_people_flexion_is_the_measured_one(schwartz_free):
+    """The solved gait's reference (:data:`gaitlab.synth.gait.PEOPLE_FLEXION`) is the harmonic fit
+    it says it is: the mean of each Schwartz et al. (2008) free-speed band of hip, knee and ankle
+    flexion, harmonics 1–8 by least squares over the band's 50 cycle points, each coefficient
+    within 0.005° (half the table's rounding), the fit within 0.6° of the means."""
+    from gaitlab.synth.gait import PEOPLE_FLEXION
+    worst = 0.0
+    for joint, name in (("hip", "HipAngles"), ("knee", "KneeAngles"), ("ankle", "AnkleAngles")):
+        b = np.asarray(schwartz_free[name]["X"], float)
+        ph, y = b[:-1, 0] / 100, (b[:-1, 1] + b[:-1, 2]) / 2
+        A = np.column_stack([np.ones_like(ph)] + [f(2 * np.pi * k * ph) for k in range(1, 9) for f in (np.cos, np.sin)])
+        c, *_ = np.linalg.lstsq(A, y, rcond=None)
+        assert np.abs(A @ c - y).max() < 0.6
+        mean, harm = PEOPLE_FLEXION[joint]
+        table = np.array([mean] + [v for k in range(1, 9) for v in harm[k]])
+        worst = max(worst, float(np.abs(table - c).max()))
+    assert worst <= 0.0051, worst
+
+
 @pytest.fixture(scope="module")
 def wbam_person_and_walker(qualisys_body):
     """Per-plane WBAM ranges (normalised by M·V·h_COM, Herr & Popovic 2008) of the subject of
@@ -551,22 +565,12 @@ def test_walker_frontal_wbam_like_a_persons(wbam_person_and_walker):
 
 
 @pytest.mark.shared_data
-@pytest.mark.xfail(strict=True, reason=(
-    "the walker's transverse WBAM range is 1.63–1.79× the subject's (0.032 against "
-    "0.018–0.020 of M·V·h_COM, at the subject's step width and 6 Hz): each of its legs "
-    "carries 1.4× the subject's transverse momentum (docs/walker_vs_people.md §2)"))
 def test_walker_transverse_wbam_like_a_persons(wbam_person_and_walker):
     """As the test above, for the transverse range."""
     _assert_walker_like_a_person(wbam_person_and_walker, 2)
 
 
 @pytest.mark.shared_data
-@pytest.mark.xfail(strict=True, reason=(
-    "the walker's sagittal WBAM range is 2.95× the subject's (0.147 against 0.050 of "
-    "M·V·h_COM): its hip flexes to 52° at 80 % of the cycle (people's 32°); posed with "
-    "people's leg flexion its body has a person's range (the test below). Branch s28-people-"
-    "swing, with people's swing, has 1.7–1.9× but a transient where that swing meets the "
-    "walker's stance (docs/walker_vs_people.md §3)"))
 def test_walker_sagittal_wbam_like_a_persons(wbam_person_and_walker):
     """As the frontal test, for the sagittal range."""
     _assert_walker_like_a_person(wbam_person_and_walker, 1)
@@ -649,11 +653,6 @@ def _truth_moment_cycles(z, meta, joint: str, side: str, percent: np.ndarray) ->
     return np.mean(cycles, axis=0)
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "the walker's joint moments are not yet like people's: 0.25 / 0.51 / 0.69–0.71 of the "
-    "Schwartz 2008 bands' points (hip / knee / ankle; the test needs 0.8); the hip moment "
-    'swings between +1.2…+1.6 and −1.2…−1.4 N·m/kg three times a stride, swing included, and '
-    "the ankle's reaches 2.5 (people 1.0–1.5) (docs/walker_vs_people.md §4)"))
 def test_walker_moments_look_like_walking(overground, schwartz_free):
     """The walker's exact sagittal hip, knee and ankle moments, mean over its cycles per side,
     lie within the Schwartz et al. (2008) free-speed band (real, ``data/norms``) widened by
