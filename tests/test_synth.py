@@ -638,6 +638,61 @@ def test_walker_body_moved_as_people_has_a_persons_sagittal_wbam(wbam_person_and
 _PIG_MOMENT = {"hip": "HipMoment", "knee": "KneeMoment", "ankle": "AnkleMoment"}
 
 
+def _push_off_peaks(path) -> list[tuple[float, float]]:
+    """Each push-off peak of the quasi-static ankle moment (COP − ankle centre) × F + T from the
+    plates of the trial at ``path`` (mediolateral component, per kg of the body mass the joint
+    loads use; in the last half of each stance wholly on the plates; markers at 15 Hz, so that
+    the ankle centre barely smooths the lever) and the fraction a 6 Hz low-pass of the plates
+    takes of it (< 0: adds): [(peak N·m/kg, fraction), ...]. The foot's inertia is negligible
+    at push-off, so for a person this is a measured truth of the moment's shape."""
+    import gaitlab
+    from gaitlab.dynamics import joint_loads
+    from gaitlab.events import gait_events
+    from gaitlab.forceplates import foot_wrenches, wrenches
+    from gaitlab.joints import joint_centres
+    from gaitlab.signal import filtered_markers
+    from gaitlab.tracking import segment_poses
+    t = gaitlab.read_trial(path)
+    fm = filtered_markers(t, cutoff_hz=15.0)
+    w = wrenches(t, fm)
+    jl = joint_loads(t, fm, joint_centres(t, fm, segment_poses(t, fm)), w, gait_events(t, fm, w))
+    heading = np.gradient(jl.states["pelvis"].com, fm.markers.time, axis=0)[:, :2].mean(axis=0)
+    ml = np.array([-heading[1], heading[0], 0.0]) / np.hypot(*heading)
+    raw, low = (foot_wrenches(t.force_plates, fm.markers, cutoff_hz=c) for c in (None, 6.0))
+    out = []
+    for side in ("left", "right"):
+        ankle = jl.states[f"foot_{side[0]}"].proximal
+        on = np.flatnonzero(raw.measured[side] & (raw.force[side][:, 2] > 50.0))
+        for run in np.split(on, np.flatnonzero(np.diff(on) > 1) + 1):
+            if len(run) < 20:
+                continue
+            late = run[len(run) // 2:]
+            m = [(np.cross(np.nan_to_num(wr.cop[side][late]) - ankle[late], wr.force[side][late])
+                  + wr.free_moment[side][late]) @ ml / jl.body_mass for wr in (raw, low)]
+            sign = np.sign(m[0][np.argmax(np.abs(m[0]))])
+            peak_raw, peak_low = ((sign * mm).max() for mm in m)
+            out.append((float(peak_raw), float(1.0 - peak_low / peak_raw)))
+    return out
+
+
+@pytest.mark.shared_data
+def test_walker_push_off_moment_is_as_smooth_as_a_persons(data, overground):
+    """A 6 Hz low-pass of the plates changes the walker's push-off ankle moment peak (the
+    quasi-static moment of :func:`_push_off_peaks`, noise-free walk01) by less than 1.5 %, as it
+    does a person's: the Qualisys subject's two push-off peaks (2000 Hz plates) lose 0.1 and
+    0.4 %. The 1.5 % allows for one subject; a peak with a corner (rising until the other foot's
+    strike and then cut by the weight shift) loses 4.5–6.4 % (branch s29-solved-gait), and a
+    kinetics test then measures the filter as much as the pipeline. Measured: the walker loses
+    0.5 % (its peak, 2.5 N·m/kg, is twice the subject's 1.2–1.3, but flat-topped)."""
+    person = _push_off_peaks(data / "c3d" / "other" / "Qualisys.c3d")
+    walker = _push_off_peaks(overground / "walk01.c3d")
+    print("push-off peak (N·m/kg) and what 6 Hz takes of it: person", np.round(person, 3),
+          "walker", np.round(walker, 3))
+    assert len(person) == 2 and len(walker) >= 2
+    assert all(abs(f) < 0.015 for _, f in person)      # the reference holds as stated
+    assert all(abs(f) < 0.015 for _, f in walker), walker
+
+
 def _truth_moment_cycles(z, meta, joint: str, side: str, percent: np.ndarray) -> np.ndarray:
     """The walker's exact sagittal ``joint`` moment (N·m/kg, internal, in the JCS the pipeline
     reports: extensor and plantarflexor positive), averaged over its whole cycles in the record
