@@ -21,7 +21,9 @@ consistent gait, by least squares over one stride (:class:`PeopleGait`):
   feet's nominal heel-to-toe path (:func:`~gaitlab.synth.walker.nominal_cop_local`), shared by
   the weight shift of :func:`~gaitlab.synth.walker._weight_shift`;
 - the angles near people's, the corrections smooth, the pelvis's accelerations small, the
-  swing foot at least 1 cm above the floor and the knee at least 2° flexed.
+  swing foot at least 1 cm above the floor and the knee at least 2° flexed;
+- the vertical ground reaction not rising just before each heel strike (:data:`W_FZ`): people's
+  push-off force peaks in terminal stance with a flat top, before the other foot strikes.
 
 The walker (:mod:`gaitlab.synth.walker`) takes its feet and its pelvis height from the
 solution; its own solves then place the pelvis horizontally and laterally so that the COP is
@@ -81,6 +83,14 @@ CLEARANCE, KNEE_MIN_DEG = 0.01, 3.0
 #: gives (23.4–23.6 mm at 0.37–0.39 from 1.15 to 1.45 m/s, within 1 mm RMS), so that its hips
 #: stand where the feet were computed for (a 10 mm difference changes a leg's reach by ~0.5 mm)
 SWAY, SWAY_PHASE = 0.0235, 0.385
+#: the total vertical ground reaction may not rise over the last FZ_LATE of each step before a
+#: heel strike (W_FZ per N of rise between grid samples): people's push-off force peaks in
+#: terminal stance, before the other foot strikes, and has a flat top (the Qualisys subject's
+#: above 90 % of its peak for 65–70 ms); without it the walker's peaks at the strike, where the
+#: weight shift cuts it into a corner
+#: (30 per N over the last 6 % of the cycle: the push-off ankle moment's peak loses 1.6 % and
+#: gains 0.5 % under a 6 Hz low-pass of the truth, against 6.4 and 4.3 % without)
+W_FZ, FZ_LATE = 30.0, 0.06
 G = 9.81
 
 
@@ -273,6 +283,9 @@ class _Problem:
         wl = W._weight_shift(p, feet)
         self.cop_target = np.where(feet["left"].in_stance, target["left"], 0.0) * wl + np.where(
             feet["right"].in_stance, target["right"], 0.0) * (1 - wl)
+        # the late single-support samples before each heel strike (the other foot's push-off)
+        late = ((u > 0.5 - FZ_LATE) & (u <= 0.5)) | (u > 1.0 - FZ_LATE)
+        self.fz_late = np.flatnonzero(late)
         self.m_k = 2 * K + 1
         self.m_p = 2 * len(_ks(Kp, True)) + 1
         self.n_par = 3 * self.m_k + 2 * self.m_p
@@ -341,6 +354,10 @@ class _Problem:
 
     def cop_x(self, x, legs) -> np.ndarray:
         """The sagittal COP (…, n) of the whole body's dynamics (zero moment about it, floor z = 0)."""
+        return self.cop_fz(x, legs)[0]
+
+    def cop_fz(self, x, legs):
+        """The sagittal COP (…, n) and the total vertical ground reaction (…, n), N."""
         mx, mz = self.mid(x)
         num, den = -self.up_Hdot_y, 0.0
         for m, c, a in self.up:
@@ -353,7 +370,7 @@ class _Problem:
                 num = num + sp.mass * (cv[..., 0] * (ca[..., 1] + G) - cv[..., 1] * ca[..., 0]) \
                     - sp.inertia[1, 1] * L["alpha"][s]
                 den = den + sp.mass * (ca[..., 1] + G)
-        return num / den
+        return num / den, den
 
     def flat_mtp(self):
         geo = self.geo
@@ -374,7 +391,11 @@ class _Problem:
         r += [W_PLANTED * np.minimum(0.0, hz[..., sw] - CLEARANCE),
               W_PLANTED * np.minimum(0.0, mz[..., sw] - fz - CLEARANCE)]
         r += [0.1 * W_PLANTED * np.minimum(0.0, L["knee_flexion"] - np.deg2rad(KNEE_MIN_DEG))]
-        r.append(W_COP * (self.cop_x(x, (L, R)) - self.cop_target))
+        cop, fz = self.cop_fz(x, (L, R))
+        r.append(W_COP * (cop - self.cop_target))
+        if W_FZ:
+            rise = fz[..., self.fz_late] - fz[..., self.fz_late - 1]
+            r.append(W_FZ * np.maximum(0.0, rise))
         return np.concatenate(r, axis=-1)
 
     def jacobian(self, x) -> np.ndarray:
