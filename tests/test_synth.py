@@ -658,7 +658,8 @@ def _push_off_peaks(path) -> list[tuple[float, float]]:
     jl = joint_loads(t, fm, joint_centres(t, fm, segment_poses(t, fm)), w, gait_events(t, fm, w))
     heading = np.gradient(jl.states["pelvis"].com, fm.markers.time, axis=0)[:, :2].mean(axis=0)
     ml = np.array([-heading[1], heading[0], 0.0]) / np.hypot(*heading)
-    raw, low = (foot_wrenches(t.force_plates, fm.markers, cutoff_hz=c) for c in (None, 6.0))
+    # the same plate contacts as the stage found, unfiltered and at 6 Hz
+    raw, low = (foot_wrenches(t.force_plates, fm.markers, cutoff_hz=c, contacts=w.contacts) for c in (None, 6.0))
     out = []
     for side in ("left", "right"):
         ankle = jl.states[f"foot_{side[0]}"].proximal
