@@ -330,6 +330,22 @@ def is_ior(markers) -> bool:
     return all(m in markers for m in _IOR_NEEDED)
 
 
+def rigid_clusters(markers) -> dict:
+    """The rigid marker clusters (segment → labels of ``markers``) of the body model these
+    markers carry: the cluster model's (:data:`CLUSTER_LOWER`) for the synthetic lab's set, the
+    IOR set's own (:data:`IOR_CLUSTERS`, landmarks under their IOR names; a landmark built as a
+    midpoint is left out), none for other sets (Plug-in Gait's markers are not rigid clusters)."""
+    if all(m in markers for m in ("LTH1", "LTH2", "LTH3", "LSK1", "LSK2", "LSK3")):
+        return {s: labels for s, labels in CLUSTER_LOWER.items() if all(m in markers for m in labels)}
+    if is_ior(markers):
+        out = {}
+        for s, labels in IOR_CLUSTERS.items():
+            raw = [m if "_" in m else _IOR_SOURCES.get(m) for m in labels]
+            out[s] = tuple(m for m in raw if isinstance(m, str) and m in markers)
+        return out
+    return {}
+
+
 def ior_landmarks(markers):
     """``markers`` with the cluster model's landmark names added for an IOR full-body set
     (:data:`IOR_LANDMARKS`; the IOR markers themselves are kept), so that the cluster model

@@ -23,7 +23,8 @@ import numpy as np
 from .frames import Transform
 from .trial import Markers
 
-__all__ = ["fit_poses", "SegmentPoses", "track", "reference_from_static", "PoseFit", "segment_poses"]
+__all__ = ["fit_poses", "SegmentPoses", "track", "reference_from_static", "PoseFit", "segment_poses",
+           "fill_cluster_gaps"]
 
 #: a marker further than this from its rigid-body fit (m) is dropped for that frame and the
 #: pose refitted (swapped or artefact-laden marker)
@@ -90,6 +91,97 @@ def fit_poses(measured: np.ndarray, reference: np.ndarray, weights: np.ndarray |
         res = np.sqrt(np.nansum(w * np.nan_to_num(dev) ** 2, axis=1) / sw)
     res[degenerate] = np.nan
     return PoseFit(R, t, res, dev)
+
+
+def fill_cluster_gaps(markers: Markers, clusters: dict, *, edge_s: float = 0.05) -> tuple[Markers, np.ndarray]:
+    """Gaps of cluster markers filled from the rest of their rigid cluster ("rigid-body fill").
+
+    Where a marker of a cluster is missing and at least three others of it are seen, its
+    position is predicted from their rigid-body fit (:func:`fit_poses`, the cluster's shape from
+    this trial, :func:`gaitlab.body.cluster_shape`) and offset so that the fill meets the
+    measured trajectory at both ends of the gap: the offset, in the cluster's frame (the
+    measured marker there less its place in the shape, mean over ``edge_s`` s of seen frames
+    next to each end; skin moves the marker relative to the cluster, not to the lab), runs
+    linearly from one end to the other (at an end of the trial, the one seen end's offset
+    throughout). A fill is then as continuous as the measurement on both sides, so a low-pass
+    filter and two derivatives do not see a step where the gap starts or ends (left as NaN, a
+    gap would split the filtered signal and switch the cluster's fit to fewer markers: a step
+    in the segment's pose there, seen as a spike in its acceleration that grows with the
+    square of the frame rate).
+
+    Parameters
+    ----------
+    markers : Markers
+        Raw (unfiltered) markers, m, lab frame; NaN where a marker is not seen.
+    clusters : dict
+        Segment → marker labels of a rigid cluster (labels absent from ``markers`` are ignored;
+        a cluster needs four or more present markers to fill one of them).
+    edge_s : float
+        Span (s) of seen frames at each end of a gap over which the end offset is averaged.
+
+    Returns
+    -------
+    (Markers, ndarray (n_markers,) int)
+        New markers (the input unchanged) and the frames filled per marker.
+    """
+    from .body import cluster_shape
+    from .signal import _runs
+    pos = np.array(markers.positions, float)
+    n = pos.shape[0]
+    filled = np.zeros(len(markers.labels), int)
+    k_edge = max(1, int(round(edge_s * markers.rate)))
+    for labels in clusters.values():
+        # a marker never seen has no place in the shape to fill it from
+        labels = [m for m in labels if m in markers and np.isfinite(pos[:, markers.labels.index(m)]).any()]
+        if len(labels) < 4:
+            continue
+        idx = [markers.labels.index(m) for m in labels]
+        orig = pos[:, idx]
+        meas = orig.copy()
+        seen = ~np.isnan(orig).any(axis=2)
+        if seen.all():
+            continue
+        # the cluster's shape from frames spread over the trial (at most ~1000: a shape, not a
+        # pose, so a subsample does; the fill meets the measured ends whatever its small error)
+        step = max(1, n // 1000)
+        try:
+            ref = cluster_shape(Markers(tuple(labels), orig[::step], markers.rate), labels)
+        except ValueError:
+            try:
+                ref = cluster_shape(Markers(tuple(labels), orig, markers.rate), labels)
+            except ValueError:       # no frame sees the whole cluster: no shape to fill from
+                continue
+        for c in np.flatnonzero(~seen.all(axis=0)):
+            for a0, b0 in _runs(~seen[:, c]):
+                # the gap and k_edge frames each side: fitted from the others alone, measured
+                # markers only (no fill predicts another)
+                lo, hi = max(0, a0 - k_edge), min(n, b0 + k_edge)
+                others = orig[lo:hi].copy()
+                others[:, c] = np.nan
+                fit = fit_poses(others, ref)
+                R, t = fit.rotation, fit.translation
+                # the measured marker in the cluster's frame, less its place in the shape
+                off = np.einsum("nji,nj->ni", R, orig[lo:hi, c] - t) - ref[c]
+                ok = np.isfinite(off).all(axis=1)
+                fillable = np.isfinite(t).all(axis=1)
+                fillable[:a0 - lo] = False
+                fillable[b0 - lo:] = False
+                for a, b in _runs(fillable):
+                    # offsets at the ends that border measured frames of this marker
+                    before = np.flatnonzero(ok[:a]) if a == a0 - lo and a0 > 0 else np.array([], int)
+                    after = np.flatnonzero(ok[b:]) + b if b == b0 - lo and b0 < n else np.array([], int)
+                    d0 = off[before].mean(axis=0) if before.size else None
+                    d1 = off[after].mean(axis=0) if after.size else None
+                    d0 = d1 if d0 is None else d0
+                    d1 = d0 if d1 is None else d1
+                    if d0 is None:
+                        d0 = d1 = np.zeros(3)
+                    u = (np.arange(a, b) - a + 1.0) / (b - a + 1.0)
+                    local = ref[c] + d0 + u[:, None] * (d1 - d0)
+                    meas[lo + a:lo + b, c] = np.einsum("nij,nj->ni", R[a:b], local) + t[a:b]
+                    filled[idx[c]] += b - a
+        pos[:, idx] = meas
+    return Markers(markers.labels, pos, markers.rate, markers.first_frame), filled
 
 
 def reference_from_static(static: Markers, labels) -> np.ndarray:

@@ -10,7 +10,7 @@ from gaitlab.joints import sara, score
 from gaitlab.signal import lag, lowpass, resample, residual_cutoff
 from gaitlab.synth import LabConfig, write_session
 from gaitlab.synth.walker import SEGMENTS
-from gaitlab.tracking import fit_poses, reference_from_static, track
+from gaitlab.tracking import fill_cluster_gaps, fit_poses, reference_from_static, track
 from gaitlab.trial import Markers
 
 
@@ -139,6 +139,62 @@ def test_outlier_marker_dropped_and_gap_filled(lab):
     assert np.abs(poses.origin[:, 0] - z["origin"][:, i]).max() < 1e-9
     filled = poses.filled["LTH3"]
     assert np.abs(filled[200:220] - z["markers_clean"][200:220, labels.index("LTH3")]).max() < 1e-9
+
+
+def test_cluster_gap_fill_meets_both_ends(lab):
+    """Rigid-body fill (:func:`fill_cluster_gaps`) on the walker's exact markers. LTH3 is hidden
+    for 0.3 s and comes back 2 mm further along its thigh's x axis (its skin slid meanwhile):
+    the fill is its place on the rigid cluster plus an offset running from the one measured
+    before the gap (none) to the one after (2 mm), so it equals the true path plus that ramp
+    (1e-9 m: exact data, only rounding). LTH2 hidden to the trial's end takes the one seen
+    end's offset (none: the true path). Where a 4-marker cluster loses two markers at once
+    (two left, under the three a pose needs) both stay NaN. The input is unchanged."""
+    z = _truth(lab, "walk01")
+    labels = tuple(z["marker_labels"])
+    clean = np.array(z["markers_clean"])
+    n = len(clean)
+    R = z["R"][:, SEGMENTS.index("thigh_l")]                   # thigh frame → lab
+    j3, j2 = labels.index("LTH3"), labels.index("LTH2")
+    slide = np.zeros((n, 3))
+    slide[150:] = 0.002 * R[150:, :, 0]                        # 2 mm along the thigh's x axis
+    pos = clean.copy()
+    pos[:, j3] += slide
+    pos[120:150, j3] = np.nan
+    pos[n - 20:, j2] = np.nan
+    mk = Markers(labels, pos, 100.0)
+    cluster = {"thigh_l": ("LTH1", "LTH2", "LTH3", "LTH4", "LTHI", "LKNE", "LKNM")}
+    out, counts = fill_cluster_gaps(mk, cluster)
+    u = (np.arange(120, 150) - 119.0) / 31.0
+    ramp = u[:, None] * 0.002 * R[120:150, :, 0]
+    assert np.abs(out.positions[120:150, j3] - (clean[120:150, j3] + ramp)).max() < 1e-9
+    assert np.abs(out.positions[n - 20:, j2] - clean[n - 20:, j2]).max() < 1e-9
+    seen = ~np.isnan(pos)
+    assert np.array_equal(out.positions[seen], pos[seen])      # measured samples kept as they are
+    assert counts[j3] == 30 and counts[j2] == 20 and counts.sum() == 50
+    assert np.isnan(mk.positions[120:150, j3]).all()           # the input is not modified
+    # too few left to fill from
+    pos4 = clean.copy()
+    j1 = labels.index("LTH1")
+    pos4[300:310, [j1, j2]] = np.nan
+    out4, c4 = fill_cluster_gaps(Markers(labels, pos4, 100.0), {"t": ("LTH1", "LTH2", "LTH3", "LTH4")})
+    assert np.isnan(out4.positions[300:310, [j1, j2]]).all() and c4.sum() == 0
+
+
+def test_rigid_clusters_of_each_marker_set(lab):
+    """The clusters filtered_markers fills gaps from: the cluster model's for the synthetic
+    lab's set, the IOR set's under its own names (a landmark built as a midpoint, the IOR toe,
+    left out), none for a set without rigid clusters."""
+    from gaitlab.body import _IOR_NEEDED, CLUSTER_LOWER, rigid_clusters
+    z = _truth(lab, "walk01")
+    labels = tuple(z["marker_labels"])
+    ours = rigid_clusters(Markers(labels, np.zeros((2, len(labels), 3)), 100.0))
+    assert ours == CLUSTER_LOWER
+    names = tuple(sorted(_IOR_NEEDED))
+    ior = rigid_clusters(Markers(names, np.zeros((2, len(names), 3)), 100.0))
+    assert ior["thigh_l"] == ("L_FTC", "L_WAND1", "L_FLE", "L_FME")
+    assert ior["foot_r"] == ("R_FCC", "R_FM1", "R_FM5")
+    assert set(ior) == set(CLUSTER_LOWER) and all(m in names for c in ior.values() for m in c)
+    assert rigid_clusters(Markers(("LASI", "RASI", "LKNE"), np.zeros((2, 3, 3)), 100.0)) == {}
 
 
 # ------------------------------------------------------------------ joints
