@@ -424,7 +424,8 @@ def joint_loads(trial, filtered_markers, joint_centres, wrenches, gait_events, *
     if cutoff_hz is not None and cutoff_hz != filtered_markers.cutoff_hz:
         from .signal import filtered_markers as refiltered
         # the kinematics' own marker stage at this cut-off (IOR landmark names included)
-        mk = refiltered(trial, cutoff_hz=cutoff_hz, max_gap_s=filtered_markers.max_gap_s).markers
+        mk = refiltered(trial, cutoff_hz=cutoff_hz, max_gap_s=filtered_markers.max_gap_s,
+                        fill_clusters=filtered_markers.cluster_filled is not None).markers
         P = joint_centres.refit(mk)
     if cutoff_hz is not None and cutoff_hz != wrenches.cutoff_hz:
         wrenches = foot_wrenches(trial.force_plates, mk, cutoff_hz=cutoff_hz, contacts=wrenches.contacts)

@@ -279,24 +279,44 @@ class FilteredMarkers:
     cutoff_hz: float
     report: FilterReport
     max_gap_s: float = 0.1
+    #: frames of each measured marker filled from its rigid cluster before the filter
+    #: (:func:`gaitlab.tracking.fill_cluster_gaps`), (n_markers,); None: no cluster fill
+    cluster_filled: np.ndarray | None = None
 
     def metrics(self) -> list[dict]:
         """``marker_filled_fraction``: marker samples bridged by spline for the filter;
-        ``marker_gap_left_fraction``: samples in gaps longer than the limit, left NaN."""
+        ``marker_gap_left_fraction``: samples in gaps longer than the limit, left NaN;
+        ``marker_cluster_filled_fraction``: marker samples filled from their rigid cluster."""
         # over the measured markers' coordinates (the report's channels; landmarks derived
         # from them, e.g. for the IOR set, are not counted)
         n = self.markers.positions.shape[0] * len(self.report.filled)
         frac = lambda a: float(a.sum() / n) if n else 0.0  # noqa: E731
-        return [dict(metric="marker_filled_fraction", unit="1", value=frac(self.report.filled)),
+        rows = [dict(metric="marker_filled_fraction", unit="1", value=frac(self.report.filled)),
                 dict(metric="marker_gap_left_fraction", unit="1", value=frac(self.report.left_nan))]
+        if self.cluster_filled is not None:
+            rows.append(dict(metric="marker_cluster_filled_fraction", unit="1",
+                             value=frac(np.repeat(self.cluster_filled, 3))))
+        return rows
 
 
-def filtered_markers(trial, *, cutoff_hz: float = 6.0, max_gap_s: float = 0.1) -> FilteredMarkers:
-    """Stage: zero-lag low-pass of every marker (gaps up to ``max_gap_s`` bridged for the filter
-    only; longer gaps stay NaN). An IOR full-body marker set also gets the cluster model's
-    landmark names (:func:`gaitlab.body.ior_landmarks`), which every later stage uses."""
+def filtered_markers(trial, *, cutoff_hz: float = 6.0, max_gap_s: float = 0.1,
+                     fill_clusters: bool = True) -> FilteredMarkers:
+    """Stage: zero-lag low-pass of every marker.
+
+    With ``fill_clusters`` (default), a gap of a marker in a rigid cluster of the trial's body
+    model (:func:`gaitlab.body.rigid_clusters`) is first filled from the cluster's other
+    markers, meeting the measured trajectory at both ends (:func:`gaitlab.tracking.fill_cluster_gaps`);
+    the fill stays in the result, as it would after a rigid-body fill in the capture software.
+    Any other gap up to ``max_gap_s`` is bridged by spline for the filter only and NaN again
+    after it; longer ones stay NaN and split the signal. An IOR full-body marker set also gets
+    the cluster model's landmark names (:func:`gaitlab.body.ior_landmarks`), which every later
+    stage uses."""
     from dataclasses import replace
-    from .body import ior_landmarks
+    from .body import ior_landmarks, rigid_clusters
     m = trial.markers
+    counts = None
+    if fill_clusters:
+        from .tracking import fill_cluster_gaps
+        m, counts = fill_cluster_gaps(m, rigid_clusters(m))
     pos, rep = lowpass(m.positions, rate=m.rate, cutoff=cutoff_hz, max_gap=max_gap_s, return_report=True)
-    return FilteredMarkers(ior_landmarks(replace(m, positions=pos)), cutoff_hz, rep, max_gap_s)
+    return FilteredMarkers(ior_landmarks(replace(m, positions=pos)), cutoff_hz, rep, max_gap_s, counts)

@@ -177,8 +177,8 @@ def test_limits_and_margins_noise_free_equal_truth_metrics(quiet):
 def test_walk_against_truth_with_default_noise(session, noisy_walk):
     """Default noise, markers and plates low-passed at :data:`BODY_CUTOFF_HZ` for the body's
     dynamics: per-cycle sagittal and transverse WBAM ranges within 5 % of the truth's (issue;
-    measured on this seed −0.4…+0.2 % and −3.9…−0.2 %; over seeds 3–8, 36 cycles, −1.0…+0.3 %
-    and −3.9…+2.7 %; noise-free −0.6…−0.5 % and −1.6…−1.1 % (the filter and the de Leva
+    measured on this seed −0.4…+0.2 % and −3.8…−0.2 %; over seeds 3–8, 36 cycles, −1.0…+0.3 %
+    and −3.8…+2.7 %; noise-free −0.6…−0.5 % and −1.6…−1.1 % (the filter and the de Leva
     model). Before the trunk, pelvis and foot frames were carried by their clusters
     (:func:`gaitlab.body.cluster_carried`), the limbs' lateral axes likewise
     (:func:`gaitlab.body.cluster_direction`) and the head's origin by the head
@@ -235,7 +235,7 @@ def test_walk_against_truth_with_default_noise(session, noisy_walk):
 def test_frontal_wbam_range_at_default_noise(session, noisy_walk):
     """The issue's 5 % for the per-cycle frontal WBAM ranges at default noise (the sagittal and
     transverse ones in the test above); measured on this seed −0.5…+0.4 %, over seeds 3–8
-    (36 cycles) −3.1…+3.0 %, noise-free −1.2…−0.8 %. Before the head's origin was carried by
+    (36 cycles) −3.2…+3.0 %, noise-free −1.2…−0.8 %. Before the head's origin was carried by
     the head (:func:`gaitlab.body.carried_point`; the head, 0.7 m above the body's COM, then
     carried 0.051 of the frontal H's 0.069 kg·m²/s RMS of noise) they were −2.9…+5.3 % over
     seeds 3–8, one cycle over 5 %. Until the walker's trunk and head moved as

@@ -198,7 +198,7 @@ def test_walking_score_under_soft_tissue_falls_back_to_the_regression(tmp_path):
     its true centre, and the model then takes the Harrington regression (5 mm from the truth on
     this walker) wherever SCoRE lies more than 30 mm from it. The artefact is built to need
     both outcomes: 0.01 m/rad on the left, whose SCoRE stays near (13 mm from the truth, kept),
-    0.04 on the right, whose SCoRE does not (134 mm; the model 5 mm). (At 0.02 on both sides,
+    0.04 on the right, whose SCoRE does not (130 mm; the model 5 mm). (At 0.02 on both sides,
     over seeds 1–8, SCoRE was 16–69 mm off and the model 5–29 mm; which hips fell back depended on
     the walker's gait: a more person-like one, branch s29-solved-gait, kept SCoRE on both of seed
     5's hips, 17 and 27 mm off, and gives 9 and 110 mm here.) The model is never farther from the

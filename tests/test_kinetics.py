@@ -72,9 +72,9 @@ def test_tree_newton_euler_equals_subtree_truth(truth):
 
 
 def _stages(path, *, cutoff_hz, mass=None, sex="female"):
-    """The trial at ``path`` (its subject's mass and sex replaced) through the stages up to
-    joint_loads: (joint loads, wrenches, gait events, the trial)."""
-    t = gaitlab.read_trial(path)
+    """The trial at ``path`` (or a Trial; its subject's mass and sex replaced) through the
+    stages up to joint_loads: (joint loads, wrenches, gait events, the trial)."""
+    t = path if isinstance(path, gaitlab.Trial) else gaitlab.read_trial(path)
     t = replace(t, subject=replace(t.subject, mass=mass, sex=sex))
     fm = filtered_markers(t)
     w = wrenches(t, fm)
@@ -110,15 +110,17 @@ def test_peak_moments_with_default_noise(session, truth):
     ========  ==============  ==============  ==============
     cut-off   hip             knee            ankle
     ========  ==============  ==============  ==============
-    6 Hz      −4.2…−2.6 %     +1.6…+3.2 %     +0.8…+1.1 %
+    6 Hz      −4.2…−2.8 %     +1.6…+3.2 %     +0.8…+1.1 %
     8 Hz      −3.3…0.0 %      +0.7…+3.3 %     +0.7…+0.9 %
     10 Hz     −3.0…+2.1 %     −1.1…+3.7 %     +0.5…+0.8 %
     ========  ==============  ==============  ==============
 
     so every peak is within 5 % at every one of these cut-offs; at 6 Hz, the pipeline's
-    default, the filter takes 2.6–4.2 % of the hip peaks (the loading peak, at 7 % of the
-    cycle, is sharp). Measured at stop 25 (the same within 0.1 % before and after the pelvis
-    and feet were carried by their clusters); this table's earlier version, measured on an
+    default, the filter takes 2.8–4.2 % of the hip peaks (the loading peak, at 7 % of the
+    cycle, is sharp). Measured at stop 31, with cluster gaps filled from their clusters (at
+    stop 25, before that fill, the same but for the 6 Hz hip's −2.6 %; the same within 0.1 %
+    before and after the pelvis and feet were carried by their clusters); this table's
+    earlier version, measured on an
     earlier walker, gave −6.1…−3.9 % for the hip at 6 Hz.
     Before the walker's forefoot rolled off (stop 17) its stance moments oscillated at ~4–7 Hz,
     15 Hz was needed to keep their peaks, and 0.5 mm of marker noise, through the segments'
@@ -154,6 +156,45 @@ def test_peak_moments_with_default_noise(session, truth):
         rows[(s, c, "peak_ankle_plantarflexor_moment")] / 2.3)
     assert rows[(s, c, "peak_ankle_power")] > 1.0                  # A2, W/kg
     assert 0 < rows[("left", "", "hip_moment_residual_rms")] < 0.6  # model approximations, noise
+
+
+def test_cluster_gaps_in_stance_leave_the_moments_as_they_were(session, truth):
+    """Two 0.15 s gaps in the left leg's clusters within its first measured stance, LTH1 across
+    the loading response (from 30 ms after the strike) and LSK2 in mid-stance, change its
+    sagittal hip, knee and ankle moments by less than 0.01 N·m/kg (a fifth of the hip
+    moment's own error against the truth at this noise, 0.048 N·m/kg RMS at 10 Hz; measured
+    0.0014 / 0.0001 / 0.0001): the filtered_markers stage fills a cluster marker's gap from
+    the rest of its cluster, meeting the measured path at both ends
+    (:func:`gaitlab.tracking.fill_cluster_gaps`). Before that fill the gaps stayed NaN: the
+    filter split the marker's signal there and the thigh's fit went from seven markers to six,
+    a step in its pose that two derivatives make a spike: 0.025 N·m/kg at the hip here, and
+    0.25 in a 200 Hz lab (a second difference grows with the square of the rate; there seed 8's
+    own gap put a hip peak 13 % off)."""
+    z, meta = truth
+    mass, sex = meta["subject"]["mass_kg"], meta["subject"]["sex"]
+    t = gaitlab.read_trial(session / "walk01.c3d")
+    base, *_ = _stages(t, cutoff_hz=10.0, mass=mass, sex=sex)
+    side, c, t0, off, _ = next(cy for cy in base.cycles_measured if cy[0] == "left")
+    pos = np.array(t.markers.positions)
+    tm = t.markers.first_frame / t.markers.rate + np.arange(len(pos)) / t.markers.rate
+    for label, start in (("LTH1", t0 + 0.03), ("LSK2", t0 + 0.25)):
+        pos[(tm >= start) & (tm < start + 0.15), t.markers.labels.index(label)] = np.nan
+    gapped = replace(t, markers=replace(t.markers, positions=pos))
+    jl, *_ = _stages(gapped, cutoff_hz=10.0, mass=mass, sex=sex)
+    tt = z["time"]
+    sel = (tt >= t0) & (tt <= off)
+    hip_err = np.interp(tt[sel], base.time, base.moments[("hip", "left")][:, 0]) \
+        - truth_joint_moment(z, meta, "hip", "left")[sel, 0]
+    moved = {}
+    for joint, _, _ in LEG:
+        a = np.interp(tt[sel], base.time, base.moments[(joint, "left")][:, 0])
+        b = np.interp(tt[sel], jl.time, jl.moments[(joint, "left")][:, 0])
+        moved[joint] = float(np.abs(b - a).max())
+    print("moments moved by the gaps (N·m/kg):", {k: round(v, 4) for k, v in moved.items()},
+          "hip error without them (RMS):", round(float(np.sqrt(np.mean(hip_err ** 2))), 4))
+    assert max(moved.values()) < 0.01, moved
+    rows = {r["metric"]: r["value"] for r in filtered_markers(gapped).metrics()}
+    assert rows["marker_cluster_filled_fraction"] > rows["marker_gap_left_fraction"] == 0
 
 
 def test_body_mass_estimated_on_treadmill(tmp_path):
