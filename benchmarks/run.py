@@ -112,6 +112,27 @@ def bench_tracking(tmp: Path) -> dict:
             "track_s": round(secs, 3)}
 
 
+def bench_filter_gaps(tmp: Path) -> dict:
+    """The filtered_markers stage on a 60 s, 200 Hz full-body trial whose cluster markers have
+    40 gaps of 0.2 s: with the rigid-body fill of cluster gaps (the default) and without."""
+    import numpy as np
+    from gaitlab.body import CLUSTER_LOWER
+    from gaitlab.signal import filtered_markers
+    from gaitlab.trial import Trial
+    mk, _ = _full_body_markers()
+    pos = np.array(mk.positions)
+    rng = np.random.default_rng(1)
+    cands = [mk.labels.index(m) for labels in CLUSTER_LOWER.values() for m in labels if m in mk]
+    for j in rng.choice(cands, 40, replace=False):
+        a = int(rng.integers(0, mk.n_frames - 40))
+        pos[a:a + 40, j] = np.nan
+    trial = Trial(markers=type(mk)(mk.labels, pos, mk.rate, mk.first_frame))
+    fill = _median_time(lambda: filtered_markers(trial), repeats=3)
+    bare = _median_time(lambda: filtered_markers(trial, fill_clusters=False), repeats=3)
+    return {"case": "filtered_markers 60 s at 200 Hz, 86 markers, 40 cluster gaps of 0.2 s",
+            "frames": mk.n_frames, "with_fill_s": round(fill, 3), "without_fill_s": round(bare, 3)}
+
+
 def bench_body_model(tmp: Path) -> dict:
     """The joint_centres stage (the cluster model: SCoRE hips and shoulders, landmark frames
     carried by their clusters) on a 60 s, 200 Hz full-body trial, its poses tracked."""
@@ -214,7 +235,8 @@ def bench_report(tmp: Path) -> dict:
 
 
 CASES = {"read": bench_read, "inspect": bench_inspect, "pressure": bench_pressure, "synth": bench_synth,
-         "tracking": bench_tracking, "body_model": bench_body_model, "kinetics": bench_kinetics,
+         "tracking": bench_tracking, "filter_gaps": bench_filter_gaps, "body_model": bench_body_model,
+         "kinetics": bench_kinetics,
          "film_elements": bench_film_elements, "report": bench_report}
 
 
