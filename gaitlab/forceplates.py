@@ -303,7 +303,10 @@ def assign_feet(plate, markers, contacts) -> list[PlateContact]:
             if not names:
                 continue
             pts = np.stack([at(n, t)[:, :2] for n in names], axis=1)                # (k, m, 2)
-            d = np.nanmin(np.linalg.norm(pts - cop[:, None, :], axis=2), axis=1)
+            dm = np.linalg.norm(pts - cop[:, None, :], axis=2)
+            seen = np.isfinite(dm).any(axis=1)          # frames where some foot marker is seen
+            d = np.full(len(t), np.nan)
+            d[seen] = np.nanmin(dm[seen], axis=1)
             if np.isfinite(d).any():
                 dist[side] = float(np.nanmean(d))
         if not dist:

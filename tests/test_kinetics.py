@@ -197,6 +197,27 @@ def test_cluster_gaps_in_stance_leave_the_moments_as_they_were(session, truth):
     assert rows["marker_cluster_filled_fraction"] > rows["marker_gap_left_fraction"] == 0
 
 
+@pytest.mark.filterwarnings("error::RuntimeWarning")
+def test_dropped_frames_leave_the_kinetics_whole(tmp_path):
+    """Four whole frames dropped from the walk (``LabConfig.dropped_frames``; seed 5 drops two
+    in its first measured stance): the stages up to joint_loads run without a numerical
+    warning, measure the same three cycles, and every peak sagittal moment stays within the
+    issue's 5 % of the truth at 10 Hz (measured −1.1…+1.7 %; a dropped frame's moment is NaN
+    and the peaks are taken over the frames that have one)."""
+    d = write_session(tmp_path, seed=5, lab=LabConfig(n_walks=1, dropped_frames=4), special_trials=False)
+    z = np.load(d / "truth" / "walk01.npz")
+    meta = json.loads((d / "truth" / "truth.json").read_text())
+    jl, w, g, t = _stages(d / "walk01.c3d", cutoff_hz=10.0, mass=meta["subject"]["mass_kg"],
+                          sex=meta["subject"]["sex"])
+    assert np.isnan(t.markers.positions).all(axis=(1, 2)).sum() == 4
+    assert [(s, c) for s, c, *_ in jl.cycles_measured] == [("left", 2), ("left", 3), ("right", 2)]
+    moments = _stance_moments(jl, z, meta, 10.0)
+    assert any(np.isnan(est).any() for est, _, _ in moments.values())     # a dropped frame in stance
+    errs = {k: np.nanmax(est) / true.max() - 1 for k, (est, true, band) in moments.items()}
+    print("peak errors with dropped frames (%):", {f"{j} {s[0]}{c}": round(100 * e, 1) for (j, s, c), e in errs.items()})
+    assert max(abs(e) for e in errs.values()) < 0.05
+
+
 def test_body_mass_estimated_on_treadmill(tmp_path):
     """Without a subject mass, joint_loads estimates it from the plates over whole strides
     (the split-belt treadmill carries every step) within 0.5 % and says so."""
