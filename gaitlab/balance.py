@@ -105,22 +105,35 @@ def rcof(force: np.ndarray, *, threshold: float) -> np.ndarray:
         return np.where(f[:, 2] >= threshold, np.hypot(f[:, 0], f[:, 1]) / f[:, 2], np.nan)
 
 
+#: least rise (RCOF units) after a local minimum of the RCOF for it to count as the trough
+#: before a loading (or, mirrored, after a push-off) peak: smaller wiggles are the plates'
+#: noise over the small vertical force just after the threshold (a 0.0001 wiggle on the
+#: falling transient of a 200 Hz record once passed for the trough, and the peak counted was
+#: that transient, 68 % above the true loading peak)
+RCOF_MIN_RISE = 0.01
+
+
 def rcof_peaks(r: np.ndarray, time: np.ndarray, strike: float, off: float) -> tuple[float, float]:
     """(loading peak, push-off peak) of one stance's RCOF.
 
     Loading: the first 25 % of stance. The RCOF is large for a sample or two after Fz crosses
     the threshold (a small Fz in the denominator); as in the rising-COF method of Chang et al.
-    (2012) the peak counted is the maximum after the curve's first local minimum, i.e. on its
-    rise. Push-off: the last 40 % of stance, mirrored (the maximum before the last local
-    minimum). NaN where a window has no such rise."""
+    (2012) the peak counted is the maximum after the curve's first trough, i.e. on its rise: the
+    first local minimum after which the curve rises by at least :data:`RCOF_MIN_RISE` (a
+    heel-strike transient before it is passed over), or, where there is none, the window's
+    first sample if the curve starts rising. Push-off: the last 40 % of stance, mirrored (the
+    maximum before the last such trough). NaN where a window has no such rise."""
     def peak(x):
         x = x[np.isfinite(x)]
         if x.size < 3:
             return np.nan
         d = np.diff(x)
-        rise = np.flatnonzero((d[:-1] <= 0) & (d[1:] > 0))
-        start = rise[0] + 1 if rise.size else (0 if d[0] > 0 else None)
-        return float(x[start:].max()) if start is not None and start < x.size else np.nan
+        minima = np.flatnonzero((d[:-1] <= 0) & (d[1:] > 0)) + 1      # interior local minima
+        later_max = np.maximum.accumulate(x[::-1])[::-1]              # max of x[i:]
+        troughs = minima[later_max[minima] - x[minima] >= RCOF_MIN_RISE]
+        if troughs.size:
+            return float(later_max[troughs[0]])
+        return float(x.max()) if d[0] > 0 else np.nan
 
     T = off - strike
     load = (time >= strike) & (time <= strike + 0.25 * T)

@@ -129,6 +129,28 @@ def quiet(tmp_path_factory):
                          lab=LabConfig(n_walks=1, marker_noise=0.0, plate_noise=0.0, gap_markers=0))
 
 
+def test_rcof_peaks_skip_a_wiggle_on_the_falling_transient():
+    """The loading peak is counted on the RCOF's rise after its trough, not on the falling
+    transient just after the threshold, even where plate noise puts a local minimum on that
+    transient (a wiggle of 1e-4, as a 200 Hz record of the lab's perturbation trial showed:
+    the transient was then counted, 68 % over the true peak). Mirrored for push-off. A curve
+    with no rise of :data:`~gaitlab.balance.RCOF_MIN_RISE` has no peak (NaN)."""
+    from gaitlab.balance import RCOF_MIN_RISE
+    t = np.linspace(0.0, 1.0, 201)                                  # one stance, 200 Hz
+    u = t / 0.25                                                    # loading window: 0 → 1
+    # as the perturbation trial's: falling from 0.15 to a trough of 0.045, rising to 0.088
+    load = np.interp(u, [0.0, 0.45, 0.8, 1.0], [0.15, 0.045, 0.088, 0.08])
+    r = np.where(t <= 0.25, load, 0.05)
+    r[2] = r[1] + 1e-4                                             # the wiggle on the transient
+    r[-60:] = 0.05 + 0.15 * np.exp(-((np.arange(60) - 45) / 8.0) ** 2)     # push-off, peak 0.2
+    lp, pp = rcof_peaks(r, t, 0.0, 1.0)
+    assert lp == pytest.approx(0.088)                               # the rise's peak, not 0.15
+    assert pp == pytest.approx(0.2, abs=1e-3)
+    flat = np.full(t.size, 0.1)
+    flat[::2] += 0.5 * RCOF_MIN_RISE                                # wiggles under the least rise
+    assert np.isnan(rcof_peaks(flat, t, 0.0, 1.0)[0])
+
+
 def test_rcof_noise_free_equals_truth_metrics(quiet):
     """Noise-free lab: every loading and push-off RCOF peak the stage reports (plates read
     from the file, assigned to the feet, peaks in the stance windows of the detected events)
