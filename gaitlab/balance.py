@@ -416,6 +416,10 @@ def balance_metrics(trial, filtered_markers, wrenches, gait_events, joint_loads=
     time = wrenches.time
     rate = 1.0 / np.median(np.diff(time))
     ev = gait_events.events
+    # positions at different times, and velocities, are taken on the ground the feet stand on:
+    # a treadmill belt moves at vg (m/s, lab x; gaitlab.events.ground_velocity), overground 0
+    vg = float(getattr(gait_events, "ground_velocity", 0.0) or 0.0)
+    xhat = np.array([1.0, 0.0, 0.0])
     notes, rows, curves = {}, [], []
     if jl is not None:
         mass, ground, states = jl.body_mass, jl.ground, jl.states
@@ -445,8 +449,11 @@ def balance_metrics(trial, filtered_markers, wrenches, gait_events, joint_loads=
     valid = (jl.valid["left"] & jl.valid["right"]) if jl is not None else np.zeros(len(time), bool)
     height = trial.subject.height
     Hn = None
+    if vg:
+        notes["ground"] = (f"a treadmill: the belt moves at {abs(vg):.3f} m/s; speeds, the margin of "
+                           "stability, slips and placements are taken in its frame")
     if whole:
-        speed = float(np.nanmean(com_vel[:, 0]))
+        speed = float(np.nanmean(com_vel[:, 0] - vg))
         method = normalisation if (normalisation != "height" or height is not None) else "speed"
         if method != normalisation:
             notes["normalisation"] = "no subject height: H normalised by M·V·h_COM instead of M·h·√(g·h)"
@@ -483,7 +490,7 @@ def balance_metrics(trial, filtered_markers, wrenches, gait_events, joint_loads=
         leg = float(np.mean(list(legs.values()))) if legs else float(np.nanpercentile(np.concatenate([h[:, 2] for h in hips]), 95))
         if not legs:
             notes["leg_length"] = f"not given: {leg:.3f} m, the hip centres' 95th-percentile height"
-        xi = extrapolated_com(com, com_vel, leg_length=leg)
+        xi = extrapolated_com(com, com_vel - vg * xhat, leg_length=leg)
     other = {"left": "right", "right": "left"}
     stride_by_side = {}
     for r in gait_events.spatiotemporal:
@@ -500,6 +507,7 @@ def balance_metrics(trial, filtered_markers, wrenches, gait_events, joint_loads=
         ln = foot_marker(mk, S, "lateral")
         heel = mk[hn] if hn else None
         lateral = mk[ln] if ln else None
+        heel_g = heel - vg * mk.time[:, None] * xhat if heel is not None else None   # belt frame
         for c, t0 in enumerate(fs, start=1):
             if not (time[0] <= t0 <= time[-1]):
                 continue
@@ -530,7 +538,7 @@ def balance_metrics(trial, filtered_markers, wrenches, gait_events, joint_loads=
                            for p, v in zip(np.linspace(0, 100, 101), y) if np.isfinite(v)]
             # slips: any stance whose heel slides
             if heel is not None:
-                sl = slip_measures(_at(mk.time, heel, time), time, t0, off)
+                sl = slip_measures(_at(mk.time, heel_g, time), time, t0, off)
                 if sl is not None:
                     slipping[side] |= (time >= sl["onset"]) & (time <= sl["end"])
                     rows.append(dict(side=side, cycle=c, metric="slip_distance", unit="m", value=sl["distance"]))
@@ -573,8 +581,9 @@ def balance_metrics(trial, filtered_markers, wrenches, gait_events, joint_loads=
                 continue
             c_off = c_off[0]
             lead, trail = side, other[side]
-            F1 = _at(time, ground[trail][2], np.array([t0]))[0]
-            F2 = _at(time, ground[lead][2], np.array([c_off]))[0]
+            # COPs in the ground's frame (the lab's overground)
+            F1 = _at(time, ground[trail][2], np.array([t0]))[0] - vg * t0 * xhat
+            F2 = _at(time, ground[lead][2], np.array([c_off]))[0] - vg * c_off * xhat
             if not (np.isfinite(F1).all() and np.isfinite(F2).all()):
                 continue
             both = (time >= t0) & (time <= c_off)
@@ -589,15 +598,20 @@ def balance_metrics(trial, filtered_markers, wrenches, gait_events, joint_loads=
                 Gt = 3 * u ** 2 - 2 * u ** 3
                 notes["weight_shift"] = "assumed where a foot was off the plates: G = 3u² − 2u³"
             total = (ground[lead][0] + ground[trail][0]) if measured else None
-            lim = placement_limit_sagittal(time, mass=mass, com=com, com_acc=com_acc, H=am.H, force=total,
+            com_g = com - vg * time[:, None] * xhat if vg else com
+            lim = placement_limit_sagittal(time, mass=mass, com=com_g, com_acc=com_acc, H=am.H, force=total,
                                            cop_trailing_hs=F1, weight_shift=Gt, strike=t0, toe_off=c_off)
             stride = np.mean(stride_by_side.get(lead, [])) if stride_by_side.get(lead) else np.nan
             # the percentages are taken from the trailing foot's own placement (seed 003 Figure
             # 4-4: "relative to the previous foot placement of the contralateral leg"), i.e. its
             # COP when the leading foot last left the ground — defined as F2 is for the leading foot
             prev_off = fo[fo < t0]
-            ref = (_at(time, ground[trail][2], prev_off[-1:])[0] if prev_off.size else np.full(3, np.nan))
-            rows += [dict(side=lead, cycle=c, metric="placement_limit_sagittal", unit="m", value=lim),
+            ref = (_at(time, ground[trail][2], prev_off[-1:])[0] - vg * prev_off[-1] * xhat
+                   if prev_off.size else np.full(3, np.nan))
+            # positions reported as they stand in the lab at the other foot's toe off (the
+            # ground's frame and the lab's coincide then); overground they are the lab's
+            snap = float(vg * c_off)
+            rows += [dict(side=lead, cycle=c, metric="placement_limit_sagittal", unit="m", value=lim + snap),
                      dict(side=lead, cycle=c, metric="placement_margin_sagittal", unit="m", value=float(F2[0] - lim))]
             if np.isfinite(ref[0]):
                 rows += [dict(side=lead, cycle=c, metric="placement_limit_sagittal_pct_stride", unit="%",
@@ -607,10 +621,10 @@ def balance_metrics(trial, filtered_markers, wrenches, gait_events, joint_loads=
             rows.append(dict(side=lead, cycle=c, metric="placement_weight_shift_measured", unit="1",
                              value=float(measured)))
             step = dict(side=lead, cycle=c, strike_s=float(t0), other_off_s=float(c_off),
-                        trailing_cop_x_m=float(F1[0]), trailing_cop_y_m=float(F1[1]),
-                        reference_cop_x_m=float(ref[0]), reference_cop_y_m=float(ref[1]),
-                        lead_cop_x_m=float(F2[0]), lead_cop_y_m=float(F2[1]),
-                        limit_sagittal_x_m=float(lim), limit_frontal_y_m=np.nan, stride_length_m=float(stride),
+                        trailing_cop_x_m=float(F1[0] + snap), trailing_cop_y_m=float(F1[1]),
+                        reference_cop_x_m=float(ref[0] + snap), reference_cop_y_m=float(ref[1]),
+                        lead_cop_x_m=float(F2[0] + snap), lead_cop_y_m=float(F2[1]),
+                        limit_sagittal_x_m=float(lim + snap), limit_frontal_y_m=np.nan, stride_length_m=float(stride),
                         weight_shift_measured=float(measured))
             steps.append(step)
             # frontal: the trailing foot swings from c_off to its next strike; first half of swing

@@ -16,6 +16,12 @@ same side): ``walking_speed`` (m/s), ``cadence`` (steps/min), ``stride_length``,
 where the heel is not seen), ``stance_percent`` (the foot off), ``double_support_percent``,
 ``opposite_foot_off_percent`` and ``opposite_foot_strike_percent`` (% of the cycle: the
 events that bound the cycle's phases, as Vicon's "Opposite Foot Off/Contact").
+
+Lengths and the speed are measured on the ground the feet stand on. On a treadmill that ground
+moves: its velocity is the stance heels' (:func:`ground_velocity`), and positions at different
+times are compared in its frame (x − v·t), so that a stride is the belt's travel under the
+foot, not the near-zero displacement in the lab. The belt's speed is reported
+(``treadmill_belt_speed``, m/s) where the ground moves.
 """
 from __future__ import annotations
 
@@ -25,7 +31,12 @@ import numpy as np
 
 from .trial import Events
 
-__all__ = ["plate_contacts", "zeni_events", "GaitEvents", "gait_events", "spatiotemporal"]
+__all__ = ["plate_contacts", "zeni_events", "GaitEvents", "gait_events", "spatiotemporal", "ground_velocity"]
+
+#: a ground moving slower than this (m/s) is taken as still: overground, the stance heels'
+#: estimate is marker noise and skin motion (the synthetic walks 0.2–0.8 mm/s, gait-raw.c3d
+#: 3.5 mm/s, the Qualisys walk 23 mm/s), and no treadmill walk is this slow
+GROUND_STILL_M_S = 0.1
 
 
 def _crossing(f: np.ndarray, i: int, level: float, rising: bool) -> float:
@@ -158,9 +169,14 @@ class GaitEvents:
     spatiotemporal: list
     c3d_difference_rms: float | None = None
     kinematic_offsets: dict | None = None     # kind → s added to Zeni's events (from the plates)
+    #: velocity (m/s, lab x) of the ground under the feet: a treadmill belt's (negative: it
+    #: carries the feet backwards), 0 overground (:func:`ground_velocity`)
+    ground_velocity: float = 0.0
 
     def metrics(self) -> list[dict]:
         rows = list(self.spatiotemporal)
+        if self.ground_velocity:
+            rows.append(dict(metric="treadmill_belt_speed", value=abs(self.ground_velocity), unit="m/s"))
         if self.c3d_difference_rms is not None:
             rows.append(dict(metric="event_c3d_difference_rms", value=self.c3d_difference_rms, unit="s"))
         # contacts cut by the record's ends are unusable but no fault of the data: not counted
@@ -183,13 +199,49 @@ def _heel_label(markers, S: str) -> str:
     return ""
 
 
-def spatiotemporal(events: Events, markers) -> list[dict]:
-    """Tidy spatiotemporal rows per side and cycle (see the module docstring)."""
+def ground_velocity(events: Events, markers) -> float:
+    """Forward velocity (m/s, lab x) of the ground under the feet: the median over every stance
+    of the heel marker's forward travel over the flat-foot part of the stance (20–45 % of it,
+    between the heel's landing and its rise) divided by its duration. On a treadmill it is
+    the belt's velocity (the belt carries the stance foot backwards: negative); overground,
+    where the heel stands still, it is taken as 0 below :data:`GROUND_STILL_M_S`. A median, so
+    that one slipping stance does not move it. 0 where no stance has a seen heel."""
+    v = []
+    for side, S in (("left", "L"), ("right", "R")):
+        heel = _heel_label(markers, S)
+        if not heel:
+            continue
+        x = markers[heel][:, 0]
+        ok = np.isfinite(x)
+        if ok.sum() < 2:
+            continue
+        offs = events.of("foot_off", side)
+        for t0 in events.of("foot_strike", side):
+            off = offs[offs > t0]
+            if not off.size:
+                continue
+            a, b = t0 + 0.2 * (off[0] - t0), t0 + 0.45 * (off[0] - t0)
+            if a < markers.time[ok][0] or b > markers.time[ok][-1]:
+                continue
+            xa, xb = np.interp([a, b], markers.time[ok], x[ok])
+            v.append((xb - xa) / (b - a))
+    if not v:
+        return 0.0
+    g = float(np.median(v))
+    return g if abs(g) >= GROUND_STILL_M_S else 0.0
+
+
+def spatiotemporal(events: Events, markers, *, ground_velocity: float = 0.0) -> list[dict]:
+    """Tidy spatiotemporal rows per side and cycle (see the module docstring); positions at
+    different times compared in the frame of the ground, which moves at ``ground_velocity``
+    (m/s, lab x; a treadmill belt's)."""
     rows = []
 
     def at(label, t):
         x = markers[label]
-        return np.array([np.interp(t, markers.time, x[:, k]) for k in range(3)])
+        p = np.array([np.interp(t, markers.time, x[:, k]) for k in range(3)])
+        p[0] -= ground_velocity * t
+        return p
 
     for side, S, other in (("left", "L", "right"), ("right", "R", "left")):
         fs = events.of("foot_strike", side)
@@ -289,5 +341,6 @@ def gait_events(trial, filtered_markers, wrenches=None, *, plate_threshold_n: fl
             if cand.size and np.abs(cand - t).min() < 0.15:
                 d.append(np.abs(cand - t).min())
         diff = float(np.sqrt(np.mean(np.square(d)))) if d else None
+    vg = ground_velocity(used, mk) if trial.kind not in ("static", "functional", "calibration") else 0.0
     return GaitEvents(used, detected, "c3d" if has_c3d else "detected", contacts,
-                      spatiotemporal(used, mk), diff, offsets)
+                      spatiotemporal(used, mk, ground_velocity=vg), diff, offsets, vg)

@@ -3,6 +3,7 @@ states; the balance_metrics stage (WBAM ranges, RCOF, placement limits, margin o
 recovery, slips) against the synthetic truth with default noise; RCOF and margins on real files."""
 from __future__ import annotations
 
+import csv
 import json
 from dataclasses import replace
 
@@ -342,6 +343,31 @@ def _mos_errors(z, b, rows, g, jl, fm):
     print(f"MoS AP errors (mm): {np.round(1e3 * np.array(mos_err), 1)} (heel, COM and velocity-term errors "
           f"there add up to {np.round(1e3 * np.array(bound), 1)}), ML: {np.round(1e3 * np.array(ml_err), 1)}")
     return np.array(mos_err), np.array(bound), np.array(ml_err)
+
+
+def test_treadmill_margins_and_placements_on_the_belt(tmp_path):
+    """On the split-belt treadmill (default noise) the margin of stability takes the COM's
+    velocity relative to the belt and the placements are taken on the belt: AP margins within
+    5 mm of truth_metrics.csv (the same definition on the walker's exact states; measured
+    ≤ 1.1 mm), placement limits and placements within 1 % of stride (issue; measured ≤ 0.94
+    %), and those truths are the overground walk's (the treadmill walk is the overground walk
+    seen from the belt: test_synth). In the lab's frame the AP margin would be off by the
+    belt speed over ω₀ (~0.37 m) and the placements by a stride. Over seeds 3–8 the sagittal
+    limit's errors are −1.15…+0.76 % of stride (36 steps, SD 0.37; one beyond 1 %, seed 5),
+    overground −0.75…+0.64 (12 steps, SD 0.35): the limit's own noise (H at heel strike, the
+    plates' weight shift), the same on both; noise-free the treadmill's are −0.39…0."""
+    d = write_session(tmp_path, seed=3, treadmill=True, special_trials=False, lab=LabConfig(n_walks=1))
+    b, rows, g, jl, fm = _run(d, "walk01", "walk", cutoff_hz=BODY_CUTOFF_HZ)
+    assert g.ground_velocity == pytest.approx(-1.25, rel=0.005) and "ground" in b.notes
+    truth = {(r["side"], int(r["cycle"]), r["metric"]): float(r["value"])
+             for r in csv.DictReader(open(d / "truth" / "truth_metrics.csv")) if r["trial"] == "walk01" and r["cycle"]}
+    mos = [rows[k] - truth[k] for k in rows if k[2] == "mos_ap" and k in truth]
+    pct = [rows[k] - truth[k] for k in rows if k in truth and k[2] in
+           ("placement_limit_sagittal_pct_stride", "placement_sagittal_pct_stride")]
+    print("treadmill MoS AP errors (mm):", np.round(1e3 * np.array(mos), 1),
+          "placement errors (% of stride):", np.round(pct, 2))
+    assert len(mos) >= 6 and np.abs(mos).max() < 0.005
+    assert len(pct) >= 8 and np.abs(pct).max() < 1.0
 
 
 def test_perturbation_recovery_and_slip(session):

@@ -75,6 +75,36 @@ def test_detected_spatiotemporal_matches_truth(clean):
             assert abs(got[k] / truth[k] - 1) < 0.005, (k, got[k], truth[k])
 
 
+def test_treadmill_spatiotemporal_on_the_belt(tmp_path):
+    """On the split-belt treadmill (default noise) the stance heels give the belt's speed
+    (``treadmill_belt_speed`` within 0.5 % of the walker's 1.25 m/s; measured 0.11 %), and
+    walking speed, stride and step length, taken on the belt, equal truth_metrics.csv within
+    0.5 % (issue) in every cycle (measured ≤ 0.22 %): in the lab the heel barely moves from
+    strike to strike, and those figures were ~0. Overground no belt speed is reported
+    (the stance heels' speed there is a few mm/s of noise, under GROUND_STILL_M_S)."""
+    from gaitlab.events import GROUND_STILL_M_S
+    d = write_session(tmp_path / "tm", seed=6, treadmill=True, special_trials=False, lab=LabConfig(n_walks=1))
+    t = gaitlab.read_trial(d / "walk01.c3d")
+    g = gait_events(t, filtered_markers(t))
+    rows = {r["metric"]: r["value"] for r in g.metrics() if "side" not in r}
+    assert rows["treadmill_belt_speed"] == pytest.approx(1.25, rel=0.005)
+    got = {(r["side"], r["cycle"], r["metric"]): r["value"] for r in g.spatiotemporal}
+    truth = {(r["side"], int(r["cycle"]), r["metric"]): float(r["value"])
+             for r in csv.DictReader(open(d / "truth" / "truth_metrics.csv"))
+             if r["trial"] == "walk01" and r["cycle"]}
+    keys = [k for k in set(got) & set(truth) if k[2] in ("walking_speed", "stride_length", "step_length")]
+    assert len(keys) >= 12 and min(truth[k] for k in keys) > 0.5
+    errs = {k: got[k] / truth[k] - 1 for k in keys}
+    print("treadmill belt speed", round(rows["treadmill_belt_speed"], 4), "worst length/speed error (%)",
+          round(100 * max(abs(e) for e in errs.values()), 3))
+    assert max(abs(e) for e in errs.values()) < 0.005
+    og = write_session(tmp_path / "og", seed=6, special_trials=False, lab=LabConfig(n_walks=1))
+    t = gaitlab.read_trial(og / "walk01.c3d")
+    g = gait_events(t, filtered_markers(t))
+    assert g.ground_velocity == 0.0 and GROUND_STILL_M_S <= 0.1
+    assert "treadmill_belt_speed" not in {r["metric"] for r in g.metrics()}
+
+
 @pytest.mark.shared_data
 def test_plugin_gait_spatiotemporal(data):
     """gait-raw.c3d (no events in the file): events from its two plates and Zeni's method

@@ -62,6 +62,31 @@ def test_deterministic(tmp_path):
         assert ha == hb, f
 
 
+def test_treadmill_walk_is_the_overground_walk_seen_from_the_belt(treadmill, tmp_path):
+    """The treadmill walk is the overground walk of the same walker in a frame moving with the
+    belt (a Galilean change of frame: the same accelerations, forces and H about the COM), so
+    every truth metric that does not name a place in the lab (all but the sagittal placement
+    limit, a lab x, and the plates' peak forces, other plates) equals the overground session's
+    to 1e-9 (measured ≤ 4e-12): lengths and the speed taken on the belt (a stride is its travel
+    under the foot, 1.29 m, not the heel's ~0 in the lab), the margin of stability from the
+    COM's velocity relative to the belt."""
+    lab = LabConfig(marker_noise=0.0, plate_noise=0.0, gap_markers=0, n_walks=1)
+    og = write_session(tmp_path / "og", seed=2, lab=lab, special_trials=False)
+
+    def rows(folder):
+        return {(r["side"], r["cycle"], r["metric"]): float(r["value"])
+                for r in csv.DictReader(open(folder / "truth" / "truth_metrics.csv")) if r["trial"] == "walk01"}
+    a, b = rows(og), rows(treadmill)
+    common = [k for k in set(a) & set(b)
+              if k[2] != "placement_limit_sagittal" and not k[2].startswith("peak_vertical_force")]
+    assert len(common) >= 120 and {"walking_speed", "stride_length", "mos_ap",
+                                   "placement_limit_sagittal_pct_stride"} <= {k[2] for k in common}
+    worst = max(abs(a[k] - b[k]) / max(abs(a[k]), 1e-12) for k in common)
+    print(f"treadmill against overground truth metrics: {len(common)} rows, worst {worst:.1e}")
+    assert worst < 1e-9
+    assert min(b[k] for k in b if k[2] == "walking_speed") > 1.0
+
+
 def test_treadmill_plates_carry_body_weight_over_strides(treadmill):
     """Σ plate Fz averaged over whole strides equals m·g within 0.5 % (issue); read with ezc3d."""
     meta = _meta(treadmill)

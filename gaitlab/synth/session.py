@@ -320,7 +320,7 @@ def _film(w_film: Walk, side: str, geo, lab: LabConfig, layout) -> PressureFrame
 
 
 def _balance_truth(w: Walk, we: Walk, strike_t: np.ndarray, mass: float, trial: str, at_strike: dict,
-                   stride_by_side: dict) -> list[dict]:
+                   stride_by_side: dict, ground_velocity: float = 0.0) -> list[dict]:
     """Exact foot-placement limits and margins of stability, defined as the balance stage
     defines them (METHODS §8, Hof et al. 2005) but from the walker's exact COM, H, foot loads,
     COPs, markers and events: per leading foot strike, the sagittal limit over the double
@@ -329,7 +329,10 @@ def _balance_truth(w: Walk, we: Walk, strike_t: np.ndarray, mass: float, trial: 
     following swing, as % of step width; per foot strike the AP (heel) and ML (MT5) margins,
     with the leg length the stage uses when none is given (the hip centres' 95th-percentile
     height). ``we`` is the walker evaluated at ``strike_t``, ``at_strike`` the HEE and MT5
-    markers there (label → (len(strike_t), 3) m); numbering as the stage's."""
+    markers there (label → (len(strike_t), 3) m); numbering as the stage's. On a treadmill
+    (``ground_velocity``: the belt's, m/s along x) the COM's velocity, and positions at
+    different times, are taken in the belt's frame, as the stage takes them; the sagittal limit
+    is reported in the lab at the other foot's toe off."""
     from ..balance import extrapolated_com, placement_limit_frontal, placement_limit_sagittal
     t = w.t
     com, com_acc, H = w.dyn.com.v, w.dyn.com.dd, w.dyn.H
@@ -339,8 +342,13 @@ def _balance_truth(w: Walk, we: Walk, strike_t: np.ndarray, mass: float, trial: 
     hips = np.concatenate([w.kin.origin[s].v[:, 2] for s in ("thigh_l", "thigh_r")])
     leg = float(np.percentile(hips, 95))
 
+    vg = float(ground_velocity)
+    com_g = com - vg * t[:, None] * np.array([1.0, 0.0, 0.0])     # the COM in the belt's frame
+
     def cop(side, when):
-        return np.array([np.interp(when, t, w.foot_cop[side][:, k]) for k in range(3)])
+        p = np.array([np.interp(when, t, w.foot_cop[side][:, k]) for k in range(3)])
+        p[0] -= vg * when
+        return p
 
     rows = []
     for side in ("left", "right"):
@@ -352,7 +360,8 @@ def _balance_truth(w: Walk, we: Walk, strike_t: np.ndarray, mass: float, trial: 
                 continue
             if t[0] + 0.05 <= t0 <= t[-1] - 0.05:
                 i = int(np.flatnonzero(np.isclose(strike_t, t0))[0])
-                xi = extrapolated_com(we.dyn.com.v[i:i + 1], we.dyn.com.d[i:i + 1], leg_length=leg)[0]
+                xi = extrapolated_com(we.dyn.com.v[i:i + 1], we.dyn.com.d[i:i + 1] - [vg, 0.0, 0.0],
+                                      leg_length=leg)[0]
                 lat = at_strike[f"{S}MT5"][i, 1]
                 rows += [dict(trial=trial, side=side, cycle=c, metric="mos_ap", unit="m",
                               value=float(at_strike[f"{S}HEE"][i, 0] - xi[0])),
@@ -368,9 +377,10 @@ def _balance_truth(w: Walk, we: Walk, strike_t: np.ndarray, mass: float, trial: 
                 continue
             with np.errstate(invalid="ignore", divide="ignore"):
                 Gt = np.clip(np.nan_to_num(force[side][:, 2] / (force[side][:, 2] + force[trail][:, 2])), 0, 1)
-            lim = placement_limit_sagittal(t, mass=mass, com=com, com_acc=com_acc, H=H, force=total,
+            lim = placement_limit_sagittal(t, mass=mass, com=com_g, com_acc=com_acc, H=H, force=total,
                                            cop_trailing_hs=F1, weight_shift=Gt, strike=t0, toe_off=c_off)
-            rows += [dict(trial=trial, side=side, cycle=c, metric="placement_limit_sagittal", unit="m", value=lim),
+            rows += [dict(trial=trial, side=side, cycle=c, metric="placement_limit_sagittal", unit="m",
+                          value=float(lim + vg * c_off)),
                      dict(trial=trial, side=side, cycle=c, metric="placement_margin_sagittal", unit="m",
                           value=float(F2[0] - lim))]
             prev_off = fo[fo < t0]
@@ -478,7 +488,8 @@ def _walk_exact_1(folder, name, pw, lab, layout, strides, slip, pull, films, x_s
             strides.setdefault(r["side"], []).append(r["value"])
     strides = {sd: float(np.mean(v)) for sd, v in strides.items()}
     out["metrics"] = (spatio + _rcof_truth(w, mass, name)
-                      + _balance_truth(w, we, strike_t, mass, name, at_strike, strides))
+                      + _balance_truth(w, we, strike_t, mass, name, at_strike, strides,
+                                       ground_velocity=-pw.speed if pw.treadmill else 0.0))
     return out
 
 
@@ -497,9 +508,17 @@ def _spatiotemporal(w: Walk, p: WalkerParams, trial: str, heel_at) -> list[dict]
     """Exact spatiotemporal values per side and cycle (a cycle runs from one foot strike to the
     next of the same side, numbered from 1 within the trial), defined as gaitlab measures them:
     lengths and widths between the heel markers at the exact strike times (``heel_at(side, t)``
-    evaluates the walker there)."""
+    evaluates the walker there), on a treadmill in the belt's frame."""
     rows = []
     ev = w.events
+    vg = -p.speed if p.treadmill else 0.0          # the belt carries the stance foot backwards
+    at = heel_at
+
+    def heel_at(side, t):                          # in the ground's (the belt's) frame
+        h = np.array(at(side, t), float)
+        h[0] -= vg * t
+        return h
+
     for side, other in (("left", "right"), ("right", "left")):
         strikes = ev[side]["foot_strike"]
         for k, (t0, t1) in enumerate(zip(strikes[:-1], strikes[1:]), start=1):
