@@ -327,7 +327,7 @@ def element_paths(local: np.ndarray, regions, *, foot_rotation, foot_origin, mar
 
 
 def contact_model(trial, filtered_markers, contact_elements, joint_centres, wrenches, calibration=None,
-                  joint_loads=None, *,
+                  joint_loads=None, gait_events=None, *,
                   n_min: float = 1.0, n_max: float = 3.0, n_step: float = 0.1,
                   height_search_m: float = 0.003, threshold_n: float = 20.0) -> ContactModelResult:
     """Stage: a Hunt–Crossley law per contact element and the foot's friction, fitted to the
@@ -344,7 +344,9 @@ def contact_model(trial, filtered_markers, contact_elements, joint_centres, wren
     The measured reference is the plate's unfiltered wrench of that foot; the six components are
     compared about the foot segment's origin over the frames the foot stood on a plate with more
     than ``threshold_n`` (``contact_fit_rms_*``, N and N·m, and as fractions of body weight: N/BW
-    and N·m/BW = m); ``element_fit_rms_bw`` is the vertical one over body weight.
+    and N·m/BW = m); ``element_fit_rms_bw`` is the vertical one over body weight. Friction
+    acts against sliding on the ground: on a treadmill (``gait_events.ground_velocity``) the
+    elements' velocities are taken relative to the belt.
     """
     from .forceplates import estimate_body_mass, foot_wrenches
     from .pressure import _Times
@@ -362,6 +364,8 @@ def contact_model(trial, filtered_markers, contact_elements, joint_centres, wren
     bw = float(mass) * 9.81 if mass is not None else float("nan")
     raw = foot_wrenches(trial.force_plates, _Times(time), cutoff_hz=None, contacts=wrenches.contacts)
     P = joint_centres.poses
+    # the ground's velocity (m/s, lab x): a treadmill belt's (gaitlab.events.ground_velocity)
+    vg = float(getattr(gait_events, "ground_velocity", 0.0) or 0.0)
 
     def one(item):
         side, film = item
@@ -383,6 +387,9 @@ def contact_model(trial, filtered_markers, contact_elements, joint_centres, wren
                                  markers=filtered_markers.markers, side=side, flat=flat)
         notes[f"{side}_toes"] = how
         vel = _rate_of(pos, time)
+        # friction acts against sliding on the ground: on a treadmill, relative to the belt
+        slide = vel[..., :2].copy()
+        slide[..., 0] -= vg
         fits = [fit_element(pos[:, e, 2], vel[:, e, 2], Fe[:, e], n_grid=n_grid, height_grid=h_grid)
                 for e in range(k)]
         normal = np.column_stack([hunt_crossley(f.height - pos[:, e, 2], -vel[:, e, 2], c=f.c, b=f.b, n=f.n)
@@ -400,12 +407,12 @@ def contact_model(trial, filtered_markers, contact_elements, joint_centres, wren
         Rd = _rate_of(R, time)
         omega_z = np.einsum("nij,nkj->nik", Rd, R)[:, 1, 0]
         arm = pos[..., :2] - O[:, None, :2]
-        fr = fit_friction(normal[loaded], vel[loaded][..., :2], omega_z[loaded], meas[loaded, :2],
+        fr = fit_friction(normal[loaded], slide[loaded], omega_z[loaded], meas[loaded, :2],
                           meas[loaded, 5], arm[loaded]) if loaded.sum() > 3 else \
             {"mu_c": (np.nan, np.nan), "mu_v": (np.nan, np.nan), "theta_c": np.nan, "theta_v": np.nan}
         model = np.full((len(time), 6), np.nan)
         if loaded.sum() > 3:
-            vx, vy = vel[..., 0], vel[..., 1]
+            vx, vy = slide[..., 0], slide[..., 1]
             sp = np.sqrt(vx ** 2 + vy ** 2 + EPS_V ** 2)
             fx = -normal * (fr["mu_c"][0] * vx / sp + fr["mu_v"][0] * vx)
             fy = -normal * (fr["mu_c"][1] * vy / sp + fr["mu_v"][1] * vy)

@@ -106,3 +106,25 @@ def test_contact_model_stage_on_a_synthetic_session(run_out):
     ts = list(csv.DictReader(open(run_out / "trials" / "walk01" / "contact_model.csv")))
     grf = list(csv.DictReader(open(run_out / "trials" / "walk01" / "grf.csv")))
     assert len(ts) == len(grf)
+
+
+def test_treadmill_friction_slides_on_the_belt(tmp_path):
+    """Friction acts against sliding on the ground, so on a treadmill the contact model takes the
+    elements' velocities relative to the belt (``gait_events.ground_velocity``). The treadmill
+    walk is the overground walk seen from the belt (test_synth), so the friction fit of the
+    same walker, noise-free, fits the horizontal force as well on both: the fore–aft fit RMS
+    within 4 % of the overground one (the sessions differ only where the lab does: the plates,
+    and the filter on travelling against standing markers; measured −0.5 / −1.7 % left/right).
+    With the lab's velocities (the stance foot moving at the belt's 1.25 m/s) it was 7–9 % worse."""
+    from gaitlab.pipeline import run
+    lab = LabConfig(n_walks=1, marker_noise=0.0, plate_noise=0.0, gap_markers=0)
+    fx = {}
+    for tm in (False, True):
+        folder = write_session(tmp_path / f"s{int(tm)}", seed=2, treadmill=tm, lab=lab, special_trials=False)
+        [res] = run(folder, tmp_path / f"o{int(tm)}")
+        assert not res.failed
+        fx[tm] = {r["side"]: float(r["value"]) for r in csv.DictReader(open(res.out / "metrics.csv"))
+                  if r["trial"] == "walk01" and r["metric"] == "contact_fit_rms_fx_bw"}
+    rel = {s: fx[True][s] / fx[False][s] - 1 for s in ("left", "right")}
+    print("treadmill against overground fore-aft contact fit RMS (%):", {s: round(100 * v, 1) for s, v in rel.items()})
+    assert max(abs(v) for v in rel.values()) < 0.04
