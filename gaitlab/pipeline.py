@@ -52,7 +52,7 @@ from .quality import data_quality
 from .signal import filtered_markers
 from .tracking import segment_poses
 
-__all__ = ["STAGES", "Pipeline", "load_pipeline", "run", "run_session", "SessionResult",
+__all__ = ["STAGES", "Pipeline", "load_pipeline", "run", "run_session", "SessionResult", "code_fingerprint",
            "METRIC_COLUMNS", "CYCLE_COLUMNS", "DEFAULT_PIPELINE"]
 
 #: The stage table, in pipeline order. Later issues add kinematics, kinetics, balance, ...
@@ -396,9 +396,28 @@ def _run_trial(spec, session: Session, pipe: Pipeline, subject_id: str, calibrat
     return out
 
 
+_CODE_HASH: str | None = None
+
+
+def code_fingerprint() -> str:
+    """SHA-256 of gaitlab's own code and pipeline files (every ``*.py`` and ``*.toml`` of the
+    package, by relative path and content): part of the key under which a session's results are
+    reused, so that a change of the code that computes them (a fix, a new default) recomputes
+    them even where the version number is the same. Computed once per process (~10 ms)."""
+    global _CODE_HASH
+    if _CODE_HASH is None:
+        root = Path(__file__).resolve().parent
+        h = hashlib.sha256()
+        for f in sorted(p for p in root.rglob("*") if p.suffix in (".py", ".toml") and p.is_file()):
+            h.update(f.relative_to(root).as_posix().encode() + b"\0" + f.read_bytes() + b"\0")
+        _CODE_HASH = h.hexdigest()
+    return _CODE_HASH
+
+
 def _versions() -> dict:
     import numpy
-    v = {"gaitlab": __version__, "python": platform.python_version(), "numpy": numpy.__version__}
+    v = {"gaitlab": __version__, "gaitlab_code": code_fingerprint()[:16], "python": platform.python_version(),
+         "numpy": numpy.__version__}
     for mod in ("scipy", "ezc3d"):
         try:
             v[mod] = __import__(mod).__version__
@@ -415,8 +434,9 @@ def run_session(session: Session, out: str | os.PathLike, *, pipeline: Pipeline 
     (atomically), and rebuilds ``OUT/summary.csv`` from every session under ``OUT``. A trial
     that fails is recorded (status, error text) and the others still run; with
     ``on_error = "stop"`` the session stops at the first failure, writing what it has.
-    When the inputs, the pipeline and gaitlab's version are unchanged since the last complete
-    run, nothing is recomputed (``SessionResult.skipped``) unless ``force``.
+    When the inputs, the pipeline and gaitlab's version and code (:func:`code_fingerprint`) are
+    unchanged since the last complete run, nothing is recomputed (``SessionResult.skipped``)
+    unless ``force``.
     """
     pipe = pipeline or load_pipeline()
     say = progress or (lambda msg: None)
@@ -431,7 +451,8 @@ def run_session(session: Session, out: str | os.PathLike, *, pipeline: Pipeline 
     subject_id = subject_id or "unknown"
     folder = out / safe_name(subject_id) / safe_name(session.id)
     inputs = [{"file": str(p), "sha256": _sha256(p)} for p in session.inputs]
-    key = hashlib.sha256(json.dumps({"v": __version__, "pipeline": pipe.sha256, "inputs": inputs,
+    key = hashlib.sha256(json.dumps({"v": __version__, "code": code_fingerprint(), "pipeline": pipe.sha256,
+                                     "inputs": inputs,
                                      "mass": session.subject.mass, "height": session.subject.height},
                                     sort_keys=True).encode()).hexdigest()
     manifest_path = folder / "manifest.json"

@@ -93,6 +93,24 @@ def test_run_writes_layout_and_skips_when_unchanged(session, tmp_path, quality_p
     assert again.skipped and (folder / "metrics.csv").stat().st_mtime_ns == stamp
 
 
+def test_a_change_of_the_code_recomputes(session, tmp_path, quality_pipeline, monkeypatch):
+    """Results are reused only for the same inputs, pipeline and code: with gaitlab's code
+    changed (its fingerprint, :func:`gaitlab.pipeline.code_fingerprint`; the version number
+    alone would not change with a fix) the session is recomputed, and the manifest records
+    the fingerprint it was computed with."""
+    import gaitlab.pipeline as P
+    out = tmp_path / "out"
+    [r] = run(session, out, pipeline=quality_pipeline)
+    m = json.loads((r.out / "manifest.json").read_text())
+    assert m["versions"]["gaitlab_code"] == P.code_fingerprint()[:16]
+    [again] = run(session, out, pipeline=quality_pipeline)
+    assert again.skipped
+    monkeypatch.setattr(P, "_CODE_HASH", "0" * 64)
+    [changed] = run(session, out, pipeline=quality_pipeline)
+    assert not changed.skipped
+    assert json.loads((r.out / "manifest.json").read_text())["versions"]["gaitlab_code"] == "0" * 16
+
+
 def test_bad_trial_does_not_stop_the_others(session, tmp_path, quality_pipeline):
     (session / "walk02.c3d").write_bytes(b"\0" * 2048)         # corrupt one trial
     [r] = run(session, tmp_path / "out", pipeline=quality_pipeline)
