@@ -66,8 +66,10 @@ def _inspect(args) -> int:
                       + ", ".join(f"{e['side'][:1].upper()}{e['kind']}@{e['time']:.3f}s" for e in info["events"][:8])
                       + (" ..." if len(info["events"]) > 8 else "") + ")")
             s = info["subject"]
-            print(f"subject: {s.get('id') or '(no id)'}, mass {s.get('mass_kg') or '—'} kg, "
-                  f"height {s.get('height_m') or '—'} m")
+            # a C3D stores them as float32: 69.993 kg, not 69.99299621582031
+            mass = f"{s['mass_kg']:.5g}" if s.get("mass_kg") else "—"
+            height = f"{s['height_m']:.4g}" if s.get("height_m") else "—"
+            print(f"subject: {s.get('id') or '(no id)'}, mass {mass} kg, height {height} m")
             if info.get("model_outputs"):
                 print(f"model outputs: {len(info['model_outputs'])}")
         _print_problems(info["problems"])

@@ -20,6 +20,17 @@ def test_inspect_text(demo_c3d, capsys):
     assert "plate 2: type 4" in out and "problems" in out
 
 
+def test_inspect_prints_the_subject_as_entered(demo_trial, tmp_path, capsys):
+    """A C3D stores mass and height as float32: inspect prints 69.993 kg, not 69.99299621582031."""
+    from dataclasses import replace
+
+    from gaitlab.io.c3d import write_c3d
+    t = demo_trial[0]
+    path = write_c3d(replace(t, subject=replace(t.subject, mass=69.993, height=1.753)), tmp_path / "s.c3d")
+    assert main(["inspect", str(path)]) == 0
+    assert "mass 69.993 kg, height 1.753 m" in capsys.readouterr().out
+
+
 def test_bad_input_no_traceback(tmp_path):
     bad = tmp_path / "bad.c3d"
     bad.write_bytes(b"garbage" * 100)
