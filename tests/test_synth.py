@@ -114,7 +114,8 @@ def test_momentum_balance_from_plates(treadmill):
     Within float32 file precision: 1e-5 of the range of dH/dt."""
     z = _truth(treadmill, "walk01")
     plates = _ezc3d_plates(treadmill / "walk01.c3d")
-    ratio = 10
+    lab = _meta(treadmill)["lab"]
+    ratio = int(round(lab["analog_rate"] / lab["point_rate"]))     # analog samples per frame
     com = z["com"]
     total = np.zeros_like(com)
     transition = np.zeros(len(com), bool)
@@ -140,6 +141,7 @@ def test_overground_plates_carry_the_feet_on_them(overground):
     Within float32 file precision through the calibration matrix: 1e-5 of body weight."""
     meta = _meta(overground)
     bw = meta["subject"]["mass_kg"] * G
+    ratio = int(round(meta["lab"]["analog_rate"] / meta["lab"]["point_rate"]))   # analog samples per frame
     for trial in ("walk01", "walk02", "walk03", "perturbation", "slip"):
         z = _truth(overground, trial)
         plates = _ezc3d_plates(overground / f"{trial}.c3d")
@@ -152,8 +154,8 @@ def test_overground_plates_carry_the_feet_on_them(overground):
                 c = z[f"foot_cop_{side}"]
                 on = (c[:, 0] >= lo[0]) & (c[:, 0] <= hi[0]) & (c[:, 1] >= lo[1]) & (c[:, 1] <= hi[1])
                 want += np.where(on[:, None], z[f"foot_force_{side}"], 0.0)
-            f = f - f[:50].mean(axis=0)                    # frames 1–5: 50 analog samples
-            got = f[::10]
+            f = f - f[:5 * ratio].mean(axis=0)             # frames 1–5, before any foot lands
+            got = f[::ratio]
             assert np.abs(got - want).max() < 1e-5 * bw, (trial, np.abs(got - want).max())
             on = f[:, 2] > 1e-5 * bw
             edges = np.flatnonzero(np.diff(np.concatenate([[0], on.astype(np.int8), [0]])))
@@ -765,14 +767,15 @@ def test_perturbation_and_slip(overground):
     z = _truth(overground, "perturbation")
     on = np.abs(z["ext_force"][:, 0]) > 0
     assert np.isclose(z["ext_force"][on, 0], 44.5).all()
-    assert abs(on.sum() / 100.0 - 0.5) <= 0.011                      # 0.5 s, at 100 Hz
+    rate = meta["lab"]["point_rate"]
+    assert abs(on.sum() / rate - 0.5) <= 1.1 / rate                  # 0.5 s, to a frame
     t_on = z["time"][on][0]
     offs = z["event_right_foot_off"]
     assert 0 < t_on - offs[offs <= t_on].max() < 0.06                 # just after a toe off
     s = _truth(overground, "slip")
     spec = meta["films"]["slip"]["slip"]
     heel = s["markers_clean"][:, list(s["marker_labels"]).index("LHEE")]
-    vel = np.gradient(heel[:, 0], 0.01)
+    vel = np.gradient(heel[:, 0], 1.0 / rate)
     t0 = meta["films"]["slip"]["onset_time_s"]
     window = (s["time"] >= t0) & (s["time"] <= t0 + spec["duration"])
     disp = heel[window, 0].max() - heel[window, 0].min()
