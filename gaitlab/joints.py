@@ -319,9 +319,16 @@ def _pick_model(markers, model: str) -> str:
         return "ior"
     if all(m in markers for m in PIG_LOWER):
         return "pig_lower"
+    from .body import _IOR_NEEDED
+    sets = {"the Plug-in Gait lower-body set": PIG_LOWER,
+            "the cluster13 set of the synthetic lab": ("LTH1", "LTH2", "LTH3", "LSK1", "LSK2", "LSK3", "LKNM", "LANM"),
+            "the IOR full-body set": tuple(sorted(_IOR_NEEDED))}
+    name, missing = min(((n, [m for m in labels if m not in markers]) for n, labels in sets.items()),
+                        key=lambda x: len(x[1]) / len(sets[x[0]]))
     raise ValueError("no body model fits these markers: expected the cluster13 marker set of the "
                      "synthetic lab, the IOR full-body set (L_IAS, CV7, L_FLE, ...) or the Plug-in Gait "
-                     "lower-body set (LASI RASI SACR THI KNE TIB ANK HEE TOE)")
+                     "lower-body set (LASI RASI SACR THI KNE TIB ANK HEE TOE); nearest is "
+                     f"{name}, which lacks {', '.join(missing[:8])}" + (" ..." if len(missing) > 8 else ""))
 
 
 def joint_centres(trial, filtered_markers, segment_poses, calibration=None, *, model: str = "auto",

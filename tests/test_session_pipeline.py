@@ -4,6 +4,7 @@ import json
 import numpy as np
 import pytest
 
+import gaitlab
 from gaitlab.errors import ConfigError, SessionError
 from gaitlab.io.session import read_session, safe_name
 from gaitlab.pipeline import load_pipeline, run
@@ -129,7 +130,19 @@ def test_failed_stage_keeps_earlier_metrics(session, tmp_path):
     o = r.trials[0]
     assert o.status == "failed" and "no body model fits these markers" in o.error
     assert "stage 'segment_poses' failed" in o.error and o.skipped == ["joint_centres", "joint_angles", "joint_loads", "contact_model"]
+    assert "; nearest is " in o.error and ", which lacks " in o.error
     assert any(m["metric"] == "trial_duration" for m in o.metrics)
+
+
+@pytest.mark.shared_data
+def test_no_model_names_what_the_nearest_lacks(data):
+    """gait-pig.c3d (Vicon's output of gait-raw) kept every Plug-in Gait lower-body marker but
+    the heels: the error says so, so that the lab knows which markers to label."""
+    from gaitlab.signal import filtered_markers
+    from gaitlab.tracking import segment_poses
+    t = gaitlab.read_trial(data / "c3d" / "plugin_gait" / "gait-pig.c3d")
+    with pytest.raises(ValueError, match="nearest is the Plug-in Gait lower-body set, which lacks LHEE, RHEE$"):
+        segment_poses(t, filtered_markers(t))
 
 
 def test_batch_with_a_broken_session(tmp_path, quality_pipeline):
