@@ -55,6 +55,25 @@ def test_report_sections_escaping_and_no_external_url(results):
     assert "<script" not in svg and not re.search(r"(?:xlink:)?href=['\"](?!#|data:)", svg)
 
 
+def test_spatiotemporal_caption_names_a_treadmill_belt(results, tmp_path):
+    """Where the session walked on a treadmill (metrics.csv has ``treadmill_belt_speed``) the
+    spatiotemporal table's caption gives each trial's belt speed and says that lengths and
+    speed are taken on the belt; overground it says nothing of a belt."""
+    import shutil
+    _, session_out = results
+    assert main(["report", str(session_out)]) == 0
+    assert "belt" not in (session_out / "report.html").read_text(encoding="utf-8")
+    copy = tmp_path / "s"
+    shutil.copytree(session_out, copy)
+    lines = (copy / "metrics.csv").read_text().splitlines()
+    subject, session = lines[1].split(",")[:2]
+    lines.append(f"{subject},{session},walk01,,,treadmill_belt_speed,1.2514,m/s")
+    (copy / "metrics.csv").write_text("\n".join(lines) + "\n")
+    assert main(["report", str(copy)]) == 0
+    html = (copy / "report.html").read_text(encoding="utf-8")
+    assert "On a treadmill (belt speed walk01 1.25 m/s): lengths and speed are taken on the belt." in html
+
+
 def test_report_rebuilt_from_the_same_results_is_byte_identical(results):
     """No date or random id inside: a lab can diff two reports, or check one against its hash."""
     import hashlib

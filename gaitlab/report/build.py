@@ -625,8 +625,11 @@ def build_report(session_out: str | os.PathLike, *, norms: str | os.PathLike | N
     rows = [[m.replace("_", " "), units.get(m, ""), _mean_sd(by.get((m, "left"), [])), _mean_sd(by.get((m, "right"), []))]
             for m in st if by.get((m, "left")) or by.get((m, "right"))]
     if rows:
+        belts = [(r["trial"], _f(r["value"])) for r in metrics if r["metric"] == "treadmill_belt_speed"]
+        on_belt = ("" if not belts else " On a treadmill (belt speed " + ", ".join(
+            f"{tr} {v:.2f} m/s" for tr, v in belts) + "): lengths and speed are taken on the belt.")
         rep.add_table("Spatiotemporal", ["measure", "unit", "left (mean ± SD)", "right (mean ± SD)"], rows,
-                      caption="Over every cycle of the walking trials.")
+                      caption="Over every cycle of the walking trials." + on_belt)
 
     # 4 kinematics and kinetics
     curves = _curves(cycles, {"walk"}, kinds)
