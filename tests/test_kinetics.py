@@ -218,6 +218,29 @@ def test_dropped_frames_leave_the_kinetics_whole(tmp_path):
     assert max(abs(e) for e in errs.values()) < 0.05
 
 
+@pytest.mark.shared_data
+def test_cluster_gaps_on_a_real_walk(data):
+    """The same on c3d.org's Qualisys walk (200 Hz, the IOR set's clusters, real skin motion):
+    0.15 s gaps in the left thigh's and shank's wands (L_WAND1 from 30 ms after the strike,
+    L_WAND2 in mid-stance) change its stance moments by less than 0.02 N·m/kg (3 % of its hip
+    peaks, 0.65–0.78; measured 0.001 / 0.011 / 0.0003 hip / knee / ankle): the fill meets the
+    measured path at both ends, but in between the three markers left carry the cluster without
+    the hidden one's skin motion. Left open, the gaps moved the hip moment by 0.059."""
+    t = gaitlab.read_trial(data / "c3d" / "other" / "Qualisys.c3d")
+    base, *_ = _stages(t, cutoff_hz=10.0, mass=None)
+    side, c, t0, off, _ = next(cy for cy in base.cycles_measured if cy[0] == "left")
+    pos = np.array(t.markers.positions)
+    tm = t.markers.time
+    for label, start in (("L_WAND1", t0 + 0.03), ("L_WAND2", t0 + 0.25)):
+        pos[(tm >= start) & (tm < start + 0.15), t.markers.labels.index(label)] = np.nan
+    jl, *_ = _stages(replace(t, markers=replace(t.markers, positions=pos)), cutoff_hz=10.0, mass=None)
+    sel = (base.time >= t0) & (base.time <= off)
+    moved = {j: float(np.nanmax(np.abs(jl.moments[(j, "left")][sel, 0] - base.moments[(j, "left")][sel, 0])))
+             for j, _, _ in LEG}
+    print("Qualisys: stance moments moved by the gaps (N·m/kg):", {k: round(v, 4) for k, v in moved.items()})
+    assert max(moved.values()) < 0.02, moved
+
+
 def test_body_mass_estimated_on_treadmill(tmp_path):
     """Without a subject mass, joint_loads estimates it from the plates over whole strides
     (the split-belt treadmill carries every step) within 0.5 % and says so."""
