@@ -141,6 +141,30 @@ def test_errors_name_the_file(tmp_path):
     assert info["problems"][0]["code"] == "unreadable"
 
 
+def test_a_trial_walking_against_the_given_forward_faces_its_own_way(demo_c3d, tmp_path):
+    """A session's ``forward`` names the walkway's axis; a trial walked the other way along it
+    (the demo walk travels +X, the session says −X) faces its own walking direction, as Plug-in
+    Gait takes the progression per trial, and says so (info ``walking_against_forward``): its
+    lab frame, markers and plates are those of the automatic axes. A trial that does not
+    travel (a static one) keeps the given axis."""
+    auto = read_trial(demo_c3d)
+    same = read_trial(demo_c3d, forward="+X")
+    back = read_trial(demo_c3d, forward="-X")
+    codes = lambda t: {p.code for p in t.problems}                          # noqa: E731
+    assert "walking_against_forward" in codes(back) and "walking_against_forward" not in codes(same)
+    for t in (same, back):
+        assert np.array_equal(t.markers.positions, auto.markers.positions, equal_nan=True)
+        assert np.allclose(t.force_plates[0].corners, auto.force_plates[0].corners)
+    x = auto.markers.positions[:, :, 0]
+    assert np.nanmean(x[-1]) - np.nanmean(x[0]) > 1.0                       # walking lab +x
+    t = auto
+    still = replace(t.markers, positions=np.repeat(t.markers.positions[:1], t.markers.n_frames, axis=0))
+    path = write_c3d(replace(t, markers=still, force_plates=()), tmp_path / "still.c3d")
+    st = read_trial(path, vertical="+Z", forward="-X", kind="static")
+    assert "walking_against_forward" not in codes(st)
+    assert np.allclose(st.markers.positions[0, :, 0], -t.markers.positions[0, :, 0])   # −X kept
+
+
 def test_unsupported_plate_type_is_named(demo_trial, tmp_path):
     import ezc3d
     trial, _ = demo_trial

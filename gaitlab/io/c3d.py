@@ -480,6 +480,15 @@ def _detect_axes(raw: _Raw, vertical: str, forward: str) -> tuple[Transform, lis
     # forward
     if forward != "auto":
         fwd = axis_vector(forward)
+        # a walkway is walked both ways: a trial that travels against the given axis faces its
+        # own walking direction along it (as Plug-in Gait takes the progression per trial), so
+        # that anteroposterior measures (margins, placements, progression angles) keep their sign
+        travel = _forward_from_markers(raw.positions_cap, up)
+        if travel is not None and travel @ fwd < -0.5:
+            fwd = -fwd
+            notes.append(Problem("walking_against_forward", "info",
+                                 f"the markers travel along capture {axis_name(fwd)}, against the given "
+                                 f"forward {forward}: this trial's lab x is capture {axis_name(fwd)}"))
     else:
         fwd = _forward_from_markers(raw.positions_cap, up)
         if fwd is None:
