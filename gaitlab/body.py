@@ -263,6 +263,8 @@ def _frame(proximal: np.ndarray, distal: np.ndarray, y_direction: np.ndarray) ->
     return np.stack([np.cross(y, z), y, z], axis=2)
 
 
+#: the markers by which a trial is read with the cluster model (``cluster13``)
+CLUSTER13_SIGNATURE = ("LTH1", "LTH2", "LTH3", "LSK1", "LSK2", "LSK3", "LKNM", "LANM")
 #: segments of the synthetic lab's cluster model that the lower-body stages use
 CLUSTER_LOWER = {
     "pelvis": ("LASI", "RASI", "LPSI", "RPSI", "SACR"),
@@ -335,7 +337,7 @@ def rigid_clusters(markers) -> dict:
     markers carry: the cluster model's (:data:`CLUSTER_LOWER`) for the synthetic lab's set, the
     IOR set's own (:data:`IOR_CLUSTERS`, landmarks under their IOR names; a landmark built as a
     midpoint is left out), none for other sets (Plug-in Gait's markers are not rigid clusters)."""
-    if all(m in markers for m in ("LTH1", "LTH2", "LTH3", "LSK1", "LSK2", "LSK3")):
+    if all(m in markers for m in CLUSTER13_SIGNATURE):
         return {s: labels for s, labels in CLUSTER_LOWER.items() if all(m in markers for m in labels)}
     if is_ior(markers):
         out = {}

@@ -310,10 +310,10 @@ class JointCentres:
 
 
 def _pick_model(markers, model: str) -> str:
-    from .body import PIG_LOWER, is_ior
+    from .body import CLUSTER13_SIGNATURE, PIG_LOWER, is_ior
     if model != "auto":
         return model
-    if all(m in markers for m in ("LTH1", "LTH2", "LTH3", "LSK1", "LSK2", "LSK3", "LKNM", "LANM")):
+    if all(m in markers for m in CLUSTER13_SIGNATURE):
         return "cluster13"
     if is_ior(markers):
         return "ior"
@@ -321,7 +321,7 @@ def _pick_model(markers, model: str) -> str:
         return "pig_lower"
     from .body import _IOR_NEEDED
     sets = {"the Plug-in Gait lower-body set": PIG_LOWER,
-            "the cluster13 set of the synthetic lab": ("LTH1", "LTH2", "LTH3", "LSK1", "LSK2", "LSK3", "LKNM", "LANM"),
+            "the cluster13 set of the synthetic lab": CLUSTER13_SIGNATURE,
             "the IOR full-body set": tuple(sorted(_IOR_NEEDED))}
     name, missing = min(((n, [m for m in labels if m not in markers]) for n, labels in sets.items()),
                         key=lambda x: len(x[1]) / len(sets[x[0]]))
