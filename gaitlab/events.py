@@ -215,15 +215,16 @@ def ground_velocity(events: Events, markers) -> float:
         ok = np.isfinite(x)
         if ok.sum() < 2:
             continue
+        tk, xk = markers.time[ok], x[ok]
         offs = events.of("foot_off", side)
         for t0 in events.of("foot_strike", side):
             off = offs[offs > t0]
             if not off.size:
                 continue
             a, b = t0 + 0.2 * (off[0] - t0), t0 + 0.45 * (off[0] - t0)
-            if a < markers.time[ok][0] or b > markers.time[ok][-1]:
+            if a < tk[0] or b > tk[-1]:
                 continue
-            xa, xb = np.interp([a, b], markers.time[ok], x[ok])
+            xa, xb = np.interp([a, b], tk, xk)
             v.append((xb - xa) / (b - a))
     if not v:
         return 0.0

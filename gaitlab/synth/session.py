@@ -481,15 +481,16 @@ def _walk_exact_1(folder, name, pw, lab, layout, strides, slip, pull, films, x_s
         seg, local = mset[label]
         at_strike[label] = we.kin.origin[seg].v + np.einsum("nij,j->ni", we.kin.R[seg].v, local)
     index = {float(t): i for i, t in enumerate(strike_t)}
-    spatio = _spatiotemporal(w, pw, name, lambda side, t: at_strike[f"{side[0].upper()}HEE"][index[float(t)]])
+    vg = -pw.speed if pw.treadmill else 0.0        # the belt carries the stance foot backwards
+    spatio = _spatiotemporal(w, name, lambda side, t: at_strike[f"{side[0].upper()}HEE"][index[float(t)]],
+                             ground_velocity=vg)
     strides = {}
     for r in spatio:
         if r["metric"] == "stride_length":
             strides.setdefault(r["side"], []).append(r["value"])
     strides = {sd: float(np.mean(v)) for sd, v in strides.items()}
     out["metrics"] = (spatio + _rcof_truth(w, mass, name)
-                      + _balance_truth(w, we, strike_t, mass, name, at_strike, strides,
-                                       ground_velocity=-pw.speed if pw.treadmill else 0.0))
+                      + _balance_truth(w, we, strike_t, mass, name, at_strike, strides, ground_velocity=vg))
     return out
 
 
@@ -504,19 +505,18 @@ def _pool(jobs: int | None):
     return ProcessPoolExecutor(max_workers=n, mp_context=mp.get_context("fork"))
 
 
-def _spatiotemporal(w: Walk, p: WalkerParams, trial: str, heel_at) -> list[dict]:
+def _spatiotemporal(w: Walk, trial: str, heel_at, ground_velocity: float = 0.0) -> list[dict]:
     """Exact spatiotemporal values per side and cycle (a cycle runs from one foot strike to the
     next of the same side, numbered from 1 within the trial), defined as gaitlab measures them:
     lengths and widths between the heel markers at the exact strike times (``heel_at(side, t)``
-    evaluates the walker there), on a treadmill in the belt's frame."""
+    evaluates the walker there), on a treadmill (``ground_velocity``: the belt's, m/s along x)
+    in the belt's frame."""
     rows = []
     ev = w.events
-    vg = -p.speed if p.treadmill else 0.0          # the belt carries the stance foot backwards
-    at = heel_at
 
-    def heel_at(side, t):                          # in the ground's (the belt's) frame
-        h = np.array(at(side, t), float)
-        h[0] -= vg * t
+    def heel(side, t):                             # in the ground's (the belt's) frame
+        h = np.array(heel_at(side, t), float)
+        h[0] -= ground_velocity * t
         return h
 
     for side, other in (("left", "right"), ("right", "left")):
@@ -527,8 +527,8 @@ def _spatiotemporal(w: Walk, p: WalkerParams, trial: str, heel_at) -> list[dict]
             c_off = ev[other]["foot_off"][(ev[other]["foot_off"] > t0) & (ev[other]["foot_off"] < t1)]
             if t1 > w.t[-1] or not (c_on.size and offs.size and c_off.size):
                 continue
-            h1, hc = heel_at(side, t1), heel_at(other, c_on[0])
-            h0 = heel_at(side, t0)
+            h1, hc = heel(side, t1), heel(other, c_on[0])
+            h0 = heel(side, t0)
             vals = {"walking_speed": (abs(h1[0] - h0[0]) / (t1 - t0), "m/s"), "cadence": (120.0 / (t1 - t0), "steps/min"),
                     "stride_length": (abs(h1[0] - h0[0]), "m"), "step_length": (abs(h1[0] - hc[0]), "m"),
                     "step_width": (abs(h1[1] - hc[1]), "m"), "stance_percent": (100 * (offs[0] - t0) / (t1 - t0), "%"),
