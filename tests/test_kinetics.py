@@ -158,12 +158,21 @@ def test_peak_moments_with_default_noise(session, truth):
     assert 0 < rows[("left", "", "hip_moment_residual_rms")] < 0.6  # model approximations, noise
 
 
+def _with_gaps(trial, gaps, duration=0.15):
+    """``trial`` with each (marker label, start time s) of ``gaps`` unseen for ``duration`` s."""
+    pos = np.array(trial.markers.positions)
+    tm = trial.markers.time
+    for label, start in gaps:
+        pos[(tm >= start) & (tm < start + duration), trial.markers.labels.index(label)] = np.nan
+    return replace(trial, markers=replace(trial.markers, positions=pos))
+
+
 def test_cluster_gaps_in_stance_leave_the_moments_as_they_were(session, truth):
     """Two 0.15 s gaps in the left leg's clusters within its first measured stance, LTH1 across
     the loading response (from 30 ms after the strike) and LSK2 in mid-stance, change its
     sagittal hip, knee and ankle moments by less than 0.01 N·m/kg (a fifth of the hip
     moment's own error against the truth at this noise, 0.048 N·m/kg RMS at 10 Hz; measured
-    0.0014 / 0.0001 / 0.0001): the filtered_markers stage fills a cluster marker's gap from
+    0.0014 / 0.0003 / 0.0001): the filtered_markers stage fills a cluster marker's gap from
     the rest of its cluster, meeting the measured path at both ends
     (:func:`gaitlab.tracking.fill_cluster_gaps`). Before that fill the gaps stayed NaN: the
     filter split the marker's signal there and the thigh's fit went from seven markers to six,
@@ -175,11 +184,7 @@ def test_cluster_gaps_in_stance_leave_the_moments_as_they_were(session, truth):
     t = gaitlab.read_trial(session / "walk01.c3d")
     base, *_ = _stages(t, cutoff_hz=10.0, mass=mass, sex=sex)
     side, c, t0, off, _ = next(cy for cy in base.cycles_measured if cy[0] == "left")
-    pos = np.array(t.markers.positions)
-    tm = t.markers.first_frame / t.markers.rate + np.arange(len(pos)) / t.markers.rate
-    for label, start in (("LTH1", t0 + 0.03), ("LSK2", t0 + 0.25)):
-        pos[(tm >= start) & (tm < start + 0.15), t.markers.labels.index(label)] = np.nan
-    gapped = replace(t, markers=replace(t.markers, positions=pos))
+    gapped = _with_gaps(t, (("LTH1", t0 + 0.03), ("LSK2", t0 + 0.25)))
     jl, *_ = _stages(gapped, cutoff_hz=10.0, mass=mass, sex=sex)
     tt = z["time"]
     sel = (tt >= t0) & (tt <= off)
@@ -229,11 +234,7 @@ def test_cluster_gaps_on_a_real_walk(data):
     t = gaitlab.read_trial(data / "c3d" / "other" / "Qualisys.c3d")
     base, *_ = _stages(t, cutoff_hz=10.0, mass=None)
     side, c, t0, off, _ = next(cy for cy in base.cycles_measured if cy[0] == "left")
-    pos = np.array(t.markers.positions)
-    tm = t.markers.time
-    for label, start in (("L_WAND1", t0 + 0.03), ("L_WAND2", t0 + 0.25)):
-        pos[(tm >= start) & (tm < start + 0.15), t.markers.labels.index(label)] = np.nan
-    jl, *_ = _stages(replace(t, markers=replace(t.markers, positions=pos)), cutoff_hz=10.0, mass=None)
+    jl, *_ = _stages(_with_gaps(t, (("L_WAND1", t0 + 0.03), ("L_WAND2", t0 + 0.25))), cutoff_hz=10.0, mass=None)
     sel = (base.time >= t0) & (base.time <= off)
     moved = {j: float(np.nanmax(np.abs(jl.moments[(j, "left")][sel, 0] - base.moments[(j, "left")][sel, 0])))
              for j, _, _ in LEG}
