@@ -491,6 +491,7 @@ def balance_metrics(trial, filtered_markers, wrenches, gait_events, joint_loads=
         if not legs:
             notes["leg_length"] = f"not given: {leg:.3f} m, the hip centres' 95th-percentile height"
         xi = extrapolated_com(com, com_vel - vg * xhat, leg_length=leg)
+    com_g = com - vg * time[:, None] * xhat if (vg and com is not None) else com   # belt frame
     other = {"left": "right", "right": "left"}
     stride_by_side = {}
     for r in gait_events.spatiotemporal:
@@ -598,7 +599,6 @@ def balance_metrics(trial, filtered_markers, wrenches, gait_events, joint_loads=
                 Gt = 3 * u ** 2 - 2 * u ** 3
                 notes["weight_shift"] = "assumed where a foot was off the plates: G = 3u² − 2u³"
             total = (ground[lead][0] + ground[trail][0]) if measured else None
-            com_g = com - vg * time[:, None] * xhat if vg else com
             lim = placement_limit_sagittal(time, mass=mass, com=com_g, com_acc=com_acc, H=am.H, force=total,
                                            cop_trailing_hs=F1, weight_shift=Gt, strike=t0, toe_off=c_off)
             stride = np.mean(stride_by_side.get(lead, [])) if stride_by_side.get(lead) else np.nan
