@@ -105,22 +105,35 @@ def rcof(force: np.ndarray, *, threshold: float) -> np.ndarray:
         return np.where(f[:, 2] >= threshold, np.hypot(f[:, 0], f[:, 1]) / f[:, 2], np.nan)
 
 
+#: least rise (RCOF units) after a local minimum of the RCOF for it to count as the trough
+#: before a loading (or, mirrored, after a push-off) peak: smaller wiggles are the plates'
+#: noise over the small vertical force just after the threshold (a 0.0001 wiggle on the
+#: falling transient of a 200 Hz record once passed for the trough, and the peak counted was
+#: that transient, 68 % above the true loading peak)
+RCOF_MIN_RISE = 0.01
+
+
 def rcof_peaks(r: np.ndarray, time: np.ndarray, strike: float, off: float) -> tuple[float, float]:
     """(loading peak, push-off peak) of one stance's RCOF.
 
     Loading: the first 25 % of stance. The RCOF is large for a sample or two after Fz crosses
     the threshold (a small Fz in the denominator); as in the rising-COF method of Chang et al.
-    (2012) the peak counted is the maximum after the curve's first local minimum, i.e. on its
-    rise. Push-off: the last 40 % of stance, mirrored (the maximum before the last local
-    minimum). NaN where a window has no such rise."""
+    (2012) the peak counted is the maximum after the curve's first trough, i.e. on its rise: the
+    first local minimum after which the curve rises by at least :data:`RCOF_MIN_RISE` (a
+    heel-strike transient before it is passed over), or, where there is none, the window's
+    first sample if the curve starts rising. Push-off: the last 40 % of stance, mirrored (the
+    maximum before the last such trough). NaN where a window has no such rise."""
     def peak(x):
         x = x[np.isfinite(x)]
         if x.size < 3:
             return np.nan
         d = np.diff(x)
-        rise = np.flatnonzero((d[:-1] <= 0) & (d[1:] > 0))
-        start = rise[0] + 1 if rise.size else (0 if d[0] > 0 else None)
-        return float(x[start:].max()) if start is not None and start < x.size else np.nan
+        minima = np.flatnonzero((d[:-1] <= 0) & (d[1:] > 0)) + 1      # interior local minima
+        later_max = np.maximum.accumulate(x[::-1])[::-1]              # max of x[i:]
+        troughs = minima[later_max[minima] - x[minima] >= RCOF_MIN_RISE]
+        if troughs.size:
+            return float(later_max[troughs[0]])
+        return float(x.max()) if d[0] > 0 else np.nan
 
     T = off - strike
     load = (time >= strike) & (time <= strike + 0.25 * T)
@@ -403,6 +416,10 @@ def balance_metrics(trial, filtered_markers, wrenches, gait_events, joint_loads=
     time = wrenches.time
     rate = 1.0 / np.median(np.diff(time))
     ev = gait_events.events
+    # positions at different times, and velocities, are taken on the ground the feet stand on:
+    # a treadmill belt moves at vg (m/s, lab x; gaitlab.events.ground_velocity), overground 0
+    vg = float(getattr(gait_events, "ground_velocity", 0.0) or 0.0)
+    xhat = np.array([1.0, 0.0, 0.0])
     notes, rows, curves = {}, [], []
     if jl is not None:
         mass, ground, states = jl.body_mass, jl.ground, jl.states
@@ -432,8 +449,11 @@ def balance_metrics(trial, filtered_markers, wrenches, gait_events, joint_loads=
     valid = (jl.valid["left"] & jl.valid["right"]) if jl is not None else np.zeros(len(time), bool)
     height = trial.subject.height
     Hn = None
+    if vg:
+        notes["ground"] = (f"a treadmill: the belt moves at {abs(vg):.3f} m/s; speeds, the margin of "
+                           "stability, slips and placements are taken in its frame")
     if whole:
-        speed = float(np.nanmean(com_vel[:, 0]))
+        speed = float(np.nanmean(com_vel[:, 0] - vg))
         method = normalisation if (normalisation != "height" or height is not None) else "speed"
         if method != normalisation:
             notes["normalisation"] = "no subject height: H normalised by M·V·h_COM instead of M·h·√(g·h)"
@@ -470,7 +490,8 @@ def balance_metrics(trial, filtered_markers, wrenches, gait_events, joint_loads=
         leg = float(np.mean(list(legs.values()))) if legs else float(np.nanpercentile(np.concatenate([h[:, 2] for h in hips]), 95))
         if not legs:
             notes["leg_length"] = f"not given: {leg:.3f} m, the hip centres' 95th-percentile height"
-        xi = extrapolated_com(com, com_vel, leg_length=leg)
+        xi = extrapolated_com(com, com_vel - vg * xhat, leg_length=leg)
+    com_g = com - vg * time[:, None] * xhat if (vg and com is not None) else com   # belt frame
     other = {"left": "right", "right": "left"}
     stride_by_side = {}
     for r in gait_events.spatiotemporal:
@@ -487,6 +508,7 @@ def balance_metrics(trial, filtered_markers, wrenches, gait_events, joint_loads=
         ln = foot_marker(mk, S, "lateral")
         heel = mk[hn] if hn else None
         lateral = mk[ln] if ln else None
+        heel_g = heel - vg * mk.time[:, None] * xhat if heel is not None else None   # belt frame
         for c, t0 in enumerate(fs, start=1):
             if not (time[0] <= t0 <= time[-1]):
                 continue
@@ -517,7 +539,7 @@ def balance_metrics(trial, filtered_markers, wrenches, gait_events, joint_loads=
                            for p, v in zip(np.linspace(0, 100, 101), y) if np.isfinite(v)]
             # slips: any stance whose heel slides
             if heel is not None:
-                sl = slip_measures(_at(mk.time, heel, time), time, t0, off)
+                sl = slip_measures(_at(mk.time, heel_g, time), time, t0, off)
                 if sl is not None:
                     slipping[side] |= (time >= sl["onset"]) & (time <= sl["end"])
                     rows.append(dict(side=side, cycle=c, metric="slip_distance", unit="m", value=sl["distance"]))
@@ -560,8 +582,9 @@ def balance_metrics(trial, filtered_markers, wrenches, gait_events, joint_loads=
                 continue
             c_off = c_off[0]
             lead, trail = side, other[side]
-            F1 = _at(time, ground[trail][2], np.array([t0]))[0]
-            F2 = _at(time, ground[lead][2], np.array([c_off]))[0]
+            # COPs in the ground's frame (the lab's overground)
+            F1 = _at(time, ground[trail][2], np.array([t0]))[0] - vg * t0 * xhat
+            F2 = _at(time, ground[lead][2], np.array([c_off]))[0] - vg * c_off * xhat
             if not (np.isfinite(F1).all() and np.isfinite(F2).all()):
                 continue
             both = (time >= t0) & (time <= c_off)
@@ -576,15 +599,19 @@ def balance_metrics(trial, filtered_markers, wrenches, gait_events, joint_loads=
                 Gt = 3 * u ** 2 - 2 * u ** 3
                 notes["weight_shift"] = "assumed where a foot was off the plates: G = 3u² − 2u³"
             total = (ground[lead][0] + ground[trail][0]) if measured else None
-            lim = placement_limit_sagittal(time, mass=mass, com=com, com_acc=com_acc, H=am.H, force=total,
+            lim = placement_limit_sagittal(time, mass=mass, com=com_g, com_acc=com_acc, H=am.H, force=total,
                                            cop_trailing_hs=F1, weight_shift=Gt, strike=t0, toe_off=c_off)
             stride = np.mean(stride_by_side.get(lead, [])) if stride_by_side.get(lead) else np.nan
             # the percentages are taken from the trailing foot's own placement (seed 003 Figure
             # 4-4: "relative to the previous foot placement of the contralateral leg"), i.e. its
             # COP when the leading foot last left the ground — defined as F2 is for the leading foot
             prev_off = fo[fo < t0]
-            ref = (_at(time, ground[trail][2], prev_off[-1:])[0] if prev_off.size else np.full(3, np.nan))
-            rows += [dict(side=lead, cycle=c, metric="placement_limit_sagittal", unit="m", value=lim),
+            ref = (_at(time, ground[trail][2], prev_off[-1:])[0] - vg * prev_off[-1] * xhat
+                   if prev_off.size else np.full(3, np.nan))
+            # positions reported as they stand in the lab at the other foot's toe off (the
+            # ground's frame and the lab's coincide then); overground they are the lab's
+            snap = float(vg * c_off)
+            rows += [dict(side=lead, cycle=c, metric="placement_limit_sagittal", unit="m", value=lim + snap),
                      dict(side=lead, cycle=c, metric="placement_margin_sagittal", unit="m", value=float(F2[0] - lim))]
             if np.isfinite(ref[0]):
                 rows += [dict(side=lead, cycle=c, metric="placement_limit_sagittal_pct_stride", unit="%",
@@ -594,10 +621,10 @@ def balance_metrics(trial, filtered_markers, wrenches, gait_events, joint_loads=
             rows.append(dict(side=lead, cycle=c, metric="placement_weight_shift_measured", unit="1",
                              value=float(measured)))
             step = dict(side=lead, cycle=c, strike_s=float(t0), other_off_s=float(c_off),
-                        trailing_cop_x_m=float(F1[0]), trailing_cop_y_m=float(F1[1]),
-                        reference_cop_x_m=float(ref[0]), reference_cop_y_m=float(ref[1]),
-                        lead_cop_x_m=float(F2[0]), lead_cop_y_m=float(F2[1]),
-                        limit_sagittal_x_m=float(lim), limit_frontal_y_m=np.nan, stride_length_m=float(stride),
+                        trailing_cop_x_m=float(F1[0] + snap), trailing_cop_y_m=float(F1[1]),
+                        reference_cop_x_m=float(ref[0] + snap), reference_cop_y_m=float(ref[1]),
+                        lead_cop_x_m=float(F2[0] + snap), lead_cop_y_m=float(F2[1]),
+                        limit_sagittal_x_m=float(lim + snap), limit_frontal_y_m=np.nan, stride_length_m=float(stride),
                         weight_shift_measured=float(measured))
             steps.append(step)
             # frontal: the trailing foot swings from c_off to its next strike; first half of swing

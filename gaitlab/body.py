@@ -263,6 +263,8 @@ def _frame(proximal: np.ndarray, distal: np.ndarray, y_direction: np.ndarray) ->
     return np.stack([np.cross(y, z), y, z], axis=2)
 
 
+#: the markers by which a trial is read with the cluster model (``cluster13``)
+CLUSTER13_SIGNATURE = ("LTH1", "LTH2", "LTH3", "LSK1", "LSK2", "LSK3", "LKNM", "LANM")
 #: segments of the synthetic lab's cluster model that the lower-body stages use
 CLUSTER_LOWER = {
     "pelvis": ("LASI", "RASI", "LPSI", "RPSI", "SACR"),
@@ -328,6 +330,22 @@ def is_ior(markers) -> bool:
     """Whether ``markers`` carry the whole IOR full-body set (every marker of
     :data:`IOR_LANDMARKS` and :data:`IOR_CLUSTERS`)."""
     return all(m in markers for m in _IOR_NEEDED)
+
+
+def rigid_clusters(markers) -> dict:
+    """The rigid marker clusters (segment → labels of ``markers``) of the body model these
+    markers carry: the cluster model's (:data:`CLUSTER_LOWER`) for the synthetic lab's set, the
+    IOR set's own (:data:`IOR_CLUSTERS`, landmarks under their IOR names; a landmark built as a
+    midpoint is left out), none for other sets (Plug-in Gait's markers are not rigid clusters)."""
+    if all(m in markers for m in CLUSTER13_SIGNATURE):
+        return {s: labels for s, labels in CLUSTER_LOWER.items() if all(m in markers for m in labels)}
+    if is_ior(markers):
+        out = {}
+        for s, labels in IOR_CLUSTERS.items():
+            raw = [m if "_" in m else _IOR_SOURCES.get(m) for m in labels]
+            out[s] = tuple(m for m in raw if isinstance(m, str) and m in markers)
+        return out
+    return {}
 
 
 def ior_landmarks(markers):

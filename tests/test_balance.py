@@ -3,6 +3,7 @@ states; the balance_metrics stage (WBAM ranges, RCOF, placement limits, margin o
 recovery, slips) against the synthetic truth with default noise; RCOF and margins on real files."""
 from __future__ import annotations
 
+import csv
 import json
 from dataclasses import replace
 
@@ -129,6 +130,28 @@ def quiet(tmp_path_factory):
                          lab=LabConfig(n_walks=1, marker_noise=0.0, plate_noise=0.0, gap_markers=0))
 
 
+def test_rcof_peaks_skip_a_wiggle_on_the_falling_transient():
+    """The loading peak is counted on the RCOF's rise after its trough, not on the falling
+    transient just after the threshold, even where plate noise puts a local minimum on that
+    transient (a wiggle of 1e-4, as a 200 Hz record of the lab's perturbation trial showed:
+    the transient was then counted, 68 % over the true peak). Mirrored for push-off. A curve
+    with no rise of :data:`~gaitlab.balance.RCOF_MIN_RISE` has no peak (NaN)."""
+    from gaitlab.balance import RCOF_MIN_RISE
+    t = np.linspace(0.0, 1.0, 201)                                  # one stance, 200 Hz
+    u = t / 0.25                                                    # loading window: 0 → 1
+    # as the perturbation trial's: falling from 0.15 to a trough of 0.045, rising to 0.088
+    load = np.interp(u, [0.0, 0.45, 0.8, 1.0], [0.15, 0.045, 0.088, 0.08])
+    r = np.where(t <= 0.25, load, 0.05)
+    r[2] = r[1] + 1e-4                                             # the wiggle on the transient
+    r[-60:] = 0.05 + 0.15 * np.exp(-((np.arange(60) - 45) / 8.0) ** 2)     # push-off, peak 0.2
+    lp, pp = rcof_peaks(r, t, 0.0, 1.0)
+    assert lp == pytest.approx(0.088)                               # the rise's peak, not 0.15
+    assert pp == pytest.approx(0.2, abs=1e-3)
+    flat = np.full(t.size, 0.1)
+    flat[::2] += 0.5 * RCOF_MIN_RISE                                # wiggles under the least rise
+    assert np.isnan(rcof_peaks(flat, t, 0.0, 1.0)[0])
+
+
 def test_rcof_noise_free_equals_truth_metrics(quiet):
     """Noise-free lab: every loading and push-off RCOF peak the stage reports (plates read
     from the file, assigned to the feet, peaks in the stance windows of the detected events)
@@ -177,8 +200,8 @@ def test_limits_and_margins_noise_free_equal_truth_metrics(quiet):
 def test_walk_against_truth_with_default_noise(session, noisy_walk):
     """Default noise, markers and plates low-passed at :data:`BODY_CUTOFF_HZ` for the body's
     dynamics: per-cycle sagittal and transverse WBAM ranges within 5 % of the truth's (issue;
-    measured on this seed −0.4…+0.2 % and −3.9…−0.2 %; over seeds 3–8, 36 cycles, −1.0…+0.3 %
-    and −3.9…+2.7 %; noise-free −0.6…−0.5 % and −1.6…−1.1 % (the filter and the de Leva
+    measured on this seed −0.4…+0.2 % and −3.8…−0.2 %; over seeds 3–8, 36 cycles, −1.0…+0.3 %
+    and −3.8…+2.7 %; noise-free −0.6…−0.5 % and −1.6…−1.1 % (the filter and the de Leva
     model). Before the trunk, pelvis and foot frames were carried by their clusters
     (:func:`gaitlab.body.cluster_carried`), the limbs' lateral axes likewise
     (:func:`gaitlab.body.cluster_direction`) and the head's origin by the head
@@ -235,7 +258,7 @@ def test_walk_against_truth_with_default_noise(session, noisy_walk):
 def test_frontal_wbam_range_at_default_noise(session, noisy_walk):
     """The issue's 5 % for the per-cycle frontal WBAM ranges at default noise (the sagittal and
     transverse ones in the test above); measured on this seed −0.5…+0.4 %, over seeds 3–8
-    (36 cycles) −3.1…+3.0 %, noise-free −1.2…−0.8 %. Before the head's origin was carried by
+    (36 cycles) −3.2…+3.0 %, noise-free −1.2…−0.8 %. Before the head's origin was carried by
     the head (:func:`gaitlab.body.carried_point`; the head, 0.7 m above the body's COM, then
     carried 0.051 of the frontal H's 0.069 kg·m²/s RMS of noise) they were −2.9…+5.3 % over
     seeds 3–8, one cycle over 5 %. Until the walker's trunk and head moved as
@@ -320,6 +343,31 @@ def _mos_errors(z, b, rows, g, jl, fm):
     print(f"MoS AP errors (mm): {np.round(1e3 * np.array(mos_err), 1)} (heel, COM and velocity-term errors "
           f"there add up to {np.round(1e3 * np.array(bound), 1)}), ML: {np.round(1e3 * np.array(ml_err), 1)}")
     return np.array(mos_err), np.array(bound), np.array(ml_err)
+
+
+def test_treadmill_margins_and_placements_on_the_belt(tmp_path):
+    """On the split-belt treadmill (default noise) the margin of stability takes the COM's
+    velocity relative to the belt and the placements are taken on the belt: AP margins within
+    5 mm of truth_metrics.csv (the same definition on the walker's exact states; measured
+    ≤ 1.1 mm), placement limits and placements within 1 % of stride (issue; measured ≤ 0.94
+    %), and those truths are the overground walk's (the treadmill walk is the overground walk
+    seen from the belt: test_synth). In the lab's frame the AP margin would be off by the
+    belt speed over ω₀ (~0.37 m) and the placements by a stride. Over seeds 3–8 the sagittal
+    limit's errors are −1.15…+0.76 % of stride (36 steps, SD 0.37; one beyond 1 %, seed 5),
+    overground −0.75…+0.64 (12 steps, SD 0.35): the limit's own noise (H at heel strike, the
+    plates' weight shift), the same on both; noise-free the treadmill's are −0.39…0."""
+    d = write_session(tmp_path, seed=3, treadmill=True, special_trials=False, lab=LabConfig(n_walks=1))
+    b, rows, g, jl, fm = _run(d, "walk01", "walk", cutoff_hz=BODY_CUTOFF_HZ)
+    assert g.ground_velocity == pytest.approx(-1.25, rel=0.005) and "ground" in b.notes
+    truth = {(r["side"], int(r["cycle"]), r["metric"]): float(r["value"])
+             for r in csv.DictReader(open(d / "truth" / "truth_metrics.csv")) if r["trial"] == "walk01" and r["cycle"]}
+    mos = [rows[k] - truth[k] for k in rows if k[2] == "mos_ap" and k in truth]
+    pct = [rows[k] - truth[k] for k in rows if k in truth and k[2] in
+           ("placement_limit_sagittal_pct_stride", "placement_sagittal_pct_stride")]
+    print("treadmill MoS AP errors (mm):", np.round(1e3 * np.array(mos), 1),
+          "placement errors (% of stride):", np.round(pct, 2))
+    assert len(mos) >= 6 and np.abs(mos).max() < 0.005
+    assert len(pct) >= 8 and np.abs(pct).max() < 1.0
 
 
 def test_perturbation_recovery_and_slip(session):

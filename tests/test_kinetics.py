@@ -72,9 +72,9 @@ def test_tree_newton_euler_equals_subtree_truth(truth):
 
 
 def _stages(path, *, cutoff_hz, mass=None, sex="female"):
-    """The trial at ``path`` (its subject's mass and sex replaced) through the stages up to
-    joint_loads: (joint loads, wrenches, gait events, the trial)."""
-    t = gaitlab.read_trial(path)
+    """The trial at ``path`` (or a Trial; its subject's mass and sex replaced) through the
+    stages up to joint_loads: (joint loads, wrenches, gait events, the trial)."""
+    t = path if isinstance(path, gaitlab.Trial) else gaitlab.read_trial(path)
     t = replace(t, subject=replace(t.subject, mass=mass, sex=sex))
     fm = filtered_markers(t)
     w = wrenches(t, fm)
@@ -110,15 +110,17 @@ def test_peak_moments_with_default_noise(session, truth):
     ========  ==============  ==============  ==============
     cut-off   hip             knee            ankle
     ========  ==============  ==============  ==============
-    6 Hz      −4.2…−2.6 %     +1.6…+3.2 %     +0.8…+1.1 %
+    6 Hz      −4.2…−2.8 %     +1.6…+3.2 %     +0.8…+1.1 %
     8 Hz      −3.3…0.0 %      +0.7…+3.3 %     +0.7…+0.9 %
     10 Hz     −3.0…+2.1 %     −1.1…+3.7 %     +0.5…+0.8 %
     ========  ==============  ==============  ==============
 
     so every peak is within 5 % at every one of these cut-offs; at 6 Hz, the pipeline's
-    default, the filter takes 2.6–4.2 % of the hip peaks (the loading peak, at 7 % of the
-    cycle, is sharp). Measured at stop 25 (the same within 0.1 % before and after the pelvis
-    and feet were carried by their clusters); this table's earlier version, measured on an
+    default, the filter takes 2.8–4.2 % of the hip peaks (the loading peak, at 7 % of the
+    cycle, is sharp). Measured at stop 31, with cluster gaps filled from their clusters (at
+    stop 25, before that fill, the same but for the 6 Hz hip's −2.6 %; the same within 0.1 %
+    before and after the pelvis and feet were carried by their clusters); this table's
+    earlier version, measured on an
     earlier walker, gave −6.1…−3.9 % for the hip at 6 Hz.
     Before the walker's forefoot rolled off (stop 17) its stance moments oscillated at ~4–7 Hz,
     15 Hz was needed to keep their peaks, and 0.5 mm of marker noise, through the segments'
@@ -154,6 +156,90 @@ def test_peak_moments_with_default_noise(session, truth):
         rows[(s, c, "peak_ankle_plantarflexor_moment")] / 2.3)
     assert rows[(s, c, "peak_ankle_power")] > 1.0                  # A2, W/kg
     assert 0 < rows[("left", "", "hip_moment_residual_rms")] < 0.6  # model approximations, noise
+
+
+def _with_gaps(trial, gaps, duration=0.15):
+    """``trial`` with each (marker label, start time s) of ``gaps`` unseen for ``duration`` s."""
+    pos = np.array(trial.markers.positions)
+    tm = trial.markers.time
+    for label, start in gaps:
+        pos[(tm >= start) & (tm < start + duration), trial.markers.labels.index(label)] = np.nan
+    return replace(trial, markers=replace(trial.markers, positions=pos))
+
+
+def test_cluster_gaps_in_stance_leave_the_moments_as_they_were(session, truth):
+    """Two 0.15 s gaps in the left leg's clusters within its first measured stance, LTH1 across
+    the loading response (from 30 ms after the strike) and LSK2 in mid-stance, change its
+    sagittal hip, knee and ankle moments by less than 0.01 N·m/kg (a fifth of the hip
+    moment's own error against the truth at this noise, 0.048 N·m/kg RMS at 10 Hz; measured
+    0.0014 / 0.0003 / 0.0001): the filtered_markers stage fills a cluster marker's gap from
+    the rest of its cluster, meeting the measured path at both ends
+    (:func:`gaitlab.tracking.fill_cluster_gaps`). Before that fill the gaps stayed NaN: the
+    filter split the marker's signal there and the thigh's fit went from seven markers to six,
+    a step in its pose that two derivatives make a spike: 0.025 N·m/kg at the hip here, and
+    0.25 in a 200 Hz lab (a second difference grows with the square of the rate; there seed 8's
+    own gap put a hip peak 13 % off)."""
+    z, meta = truth
+    mass, sex = meta["subject"]["mass_kg"], meta["subject"]["sex"]
+    t = gaitlab.read_trial(session / "walk01.c3d")
+    base, *_ = _stages(t, cutoff_hz=10.0, mass=mass, sex=sex)
+    side, c, t0, off, _ = next(cy for cy in base.cycles_measured if cy[0] == "left")
+    gapped = _with_gaps(t, (("LTH1", t0 + 0.03), ("LSK2", t0 + 0.25)))
+    jl, *_ = _stages(gapped, cutoff_hz=10.0, mass=mass, sex=sex)
+    tt = z["time"]
+    sel = (tt >= t0) & (tt <= off)
+    hip_err = np.interp(tt[sel], base.time, base.moments[("hip", "left")][:, 0]) \
+        - truth_joint_moment(z, meta, "hip", "left")[sel, 0]
+    moved = {}
+    for joint, _, _ in LEG:
+        a = np.interp(tt[sel], base.time, base.moments[(joint, "left")][:, 0])
+        b = np.interp(tt[sel], jl.time, jl.moments[(joint, "left")][:, 0])
+        moved[joint] = float(np.abs(b - a).max())
+    print("moments moved by the gaps (N·m/kg):", {k: round(v, 4) for k, v in moved.items()},
+          "hip error without them (RMS):", round(float(np.sqrt(np.mean(hip_err ** 2))), 4))
+    assert max(moved.values()) < 0.01, moved
+    rows = {r["metric"]: r["value"] for r in filtered_markers(gapped).metrics()}
+    assert rows["marker_cluster_filled_fraction"] > rows["marker_gap_left_fraction"] == 0
+
+
+@pytest.mark.filterwarnings("error::RuntimeWarning")
+def test_dropped_frames_leave_the_kinetics_whole(tmp_path):
+    """Four whole frames dropped from the walk (``LabConfig.dropped_frames``; seed 5 drops two
+    in its first measured stance): the stages up to joint_loads run without a numerical
+    warning, measure the same three cycles, and every peak sagittal moment stays within the
+    issue's 5 % of the truth at 10 Hz (measured −1.1…+1.7 %; a dropped frame's moment is NaN
+    and the peaks are taken over the frames that have one)."""
+    d = write_session(tmp_path, seed=5, lab=LabConfig(n_walks=1, dropped_frames=4), special_trials=False)
+    z = np.load(d / "truth" / "walk01.npz")
+    meta = json.loads((d / "truth" / "truth.json").read_text())
+    jl, w, g, t = _stages(d / "walk01.c3d", cutoff_hz=10.0, mass=meta["subject"]["mass_kg"],
+                          sex=meta["subject"]["sex"])
+    assert np.isnan(t.markers.positions).all(axis=(1, 2)).sum() == 4
+    assert [(s, c) for s, c, *_ in jl.cycles_measured] == [("left", 2), ("left", 3), ("right", 2)]
+    moments = _stance_moments(jl, z, meta, 10.0)
+    assert any(np.isnan(est).any() for est, _, _ in moments.values())     # a dropped frame in stance
+    errs = {k: np.nanmax(est) / true.max() - 1 for k, (est, true, band) in moments.items()}
+    print("peak errors with dropped frames (%):", {f"{j} {s[0]}{c}": round(100 * e, 1) for (j, s, c), e in errs.items()})
+    assert max(abs(e) for e in errs.values()) < 0.05
+
+
+@pytest.mark.shared_data
+def test_cluster_gaps_on_a_real_walk(data):
+    """The same on c3d.org's Qualisys walk (200 Hz, the IOR set's clusters, real skin motion):
+    0.15 s gaps in the left thigh's and shank's wands (L_WAND1 from 30 ms after the strike,
+    L_WAND2 in mid-stance) change its stance moments by less than 0.02 N·m/kg (3 % of its hip
+    peaks, 0.65–0.78; measured 0.001 / 0.011 / 0.0003 hip / knee / ankle): the fill meets the
+    measured path at both ends, but in between the three markers left carry the cluster without
+    the hidden one's skin motion. Left open, the gaps moved the hip moment by 0.059."""
+    t = gaitlab.read_trial(data / "c3d" / "other" / "Qualisys.c3d")
+    base, *_ = _stages(t, cutoff_hz=10.0, mass=None)
+    side, c, t0, off, _ = next(cy for cy in base.cycles_measured if cy[0] == "left")
+    jl, *_ = _stages(_with_gaps(t, (("L_WAND1", t0 + 0.03), ("L_WAND2", t0 + 0.25))), cutoff_hz=10.0, mass=None)
+    sel = (base.time >= t0) & (base.time <= off)
+    moved = {j: float(np.nanmax(np.abs(jl.moments[(j, "left")][sel, 0] - base.moments[(j, "left")][sel, 0])))
+             for j, _, _ in LEG}
+    print("Qualisys: stance moments moved by the gaps (N·m/kg):", {k: round(v, 4) for k, v in moved.items()})
+    assert max(moved.values()) < 0.02, moved
 
 
 def test_body_mass_estimated_on_treadmill(tmp_path):

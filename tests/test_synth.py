@@ -62,6 +62,31 @@ def test_deterministic(tmp_path):
         assert ha == hb, f
 
 
+def test_treadmill_walk_is_the_overground_walk_seen_from_the_belt(treadmill, tmp_path):
+    """The treadmill walk is the overground walk of the same walker in a frame moving with the
+    belt (a Galilean change of frame: the same accelerations, forces and H about the COM), so
+    every truth metric that does not name a place in the lab (all but the sagittal placement
+    limit, a lab x, and the plates' peak forces, other plates) equals the overground session's
+    to 1e-9 (measured ≤ 4e-12): lengths and the speed taken on the belt (a stride is its travel
+    under the foot, 1.29 m, not the heel's ~0 in the lab), the margin of stability from the
+    COM's velocity relative to the belt."""
+    lab = LabConfig(marker_noise=0.0, plate_noise=0.0, gap_markers=0, n_walks=1)
+    og = write_session(tmp_path / "og", seed=2, lab=lab, special_trials=False)
+
+    def rows(folder):
+        return {(r["side"], r["cycle"], r["metric"]): float(r["value"])
+                for r in csv.DictReader(open(folder / "truth" / "truth_metrics.csv")) if r["trial"] == "walk01"}
+    a, b = rows(og), rows(treadmill)
+    common = [k for k in set(a) & set(b)
+              if k[2] != "placement_limit_sagittal" and not k[2].startswith("peak_vertical_force")]
+    assert len(common) >= 120 and {"walking_speed", "stride_length", "mos_ap",
+                                   "placement_limit_sagittal_pct_stride"} <= {k[2] for k in common}
+    worst = max(abs(a[k] - b[k]) / max(abs(a[k]), 1e-12) for k in common)
+    print(f"treadmill against overground truth metrics: {len(common)} rows, worst {worst:.1e}")
+    assert worst < 1e-9
+    assert min(b[k] for k in b if k[2] == "walking_speed") > 1.0
+
+
 def test_treadmill_plates_carry_body_weight_over_strides(treadmill):
     """Σ plate Fz averaged over whole strides equals m·g within 0.5 % (issue); read with ezc3d."""
     meta = _meta(treadmill)
@@ -89,7 +114,8 @@ def test_momentum_balance_from_plates(treadmill):
     Within float32 file precision: 1e-5 of the range of dH/dt."""
     z = _truth(treadmill, "walk01")
     plates = _ezc3d_plates(treadmill / "walk01.c3d")
-    ratio = 10
+    lab = _meta(treadmill)["lab"]
+    ratio = int(round(lab["analog_rate"] / lab["point_rate"]))     # analog samples per frame
     com = z["com"]
     total = np.zeros_like(com)
     transition = np.zeros(len(com), bool)
@@ -115,6 +141,7 @@ def test_overground_plates_carry_the_feet_on_them(overground):
     Within float32 file precision through the calibration matrix: 1e-5 of body weight."""
     meta = _meta(overground)
     bw = meta["subject"]["mass_kg"] * G
+    ratio = int(round(meta["lab"]["analog_rate"] / meta["lab"]["point_rate"]))   # analog samples per frame
     for trial in ("walk01", "walk02", "walk03", "perturbation", "slip"):
         z = _truth(overground, trial)
         plates = _ezc3d_plates(overground / f"{trial}.c3d")
@@ -127,8 +154,8 @@ def test_overground_plates_carry_the_feet_on_them(overground):
                 c = z[f"foot_cop_{side}"]
                 on = (c[:, 0] >= lo[0]) & (c[:, 0] <= hi[0]) & (c[:, 1] >= lo[1]) & (c[:, 1] <= hi[1])
                 want += np.where(on[:, None], z[f"foot_force_{side}"], 0.0)
-            f = f - f[:50].mean(axis=0)                    # frames 1–5: 50 analog samples
-            got = f[::10]
+            f = f - f[:5 * ratio].mean(axis=0)             # frames 1–5, before any foot lands
+            got = f[::ratio]
             assert np.abs(got - want).max() < 1e-5 * bw, (trial, np.abs(got - want).max())
             on = f[:, 2] > 1e-5 * bw
             edges = np.flatnonzero(np.diff(np.concatenate([[0], on.astype(np.int8), [0]])))
@@ -662,7 +689,8 @@ def _push_off_peaks(path) -> list[tuple[float, float]]:
     jl = joint_loads(t, fm, joint_centres(t, fm, segment_poses(t, fm)), w, gait_events(t, fm, w))
     heading = np.gradient(jl.states["pelvis"].com, fm.markers.time, axis=0)[:, :2].mean(axis=0)
     ml = np.array([-heading[1], heading[0], 0.0]) / np.hypot(*heading)
-    raw, low = (foot_wrenches(t.force_plates, fm.markers, cutoff_hz=c) for c in (None, 6.0))
+    # the same plate contacts as the stage found, unfiltered and at 6 Hz
+    raw, low = (foot_wrenches(t.force_plates, fm.markers, cutoff_hz=c, contacts=w.contacts) for c in (None, 6.0))
     out = []
     for side in ("left", "right"):
         ankle = jl.states[f"foot_{side[0]}"].proximal
@@ -738,14 +766,15 @@ def test_perturbation_and_slip(overground):
     z = _truth(overground, "perturbation")
     on = np.abs(z["ext_force"][:, 0]) > 0
     assert np.isclose(z["ext_force"][on, 0], 44.5).all()
-    assert abs(on.sum() / 100.0 - 0.5) <= 0.011                      # 0.5 s, at 100 Hz
+    rate = meta["lab"]["point_rate"]
+    assert abs(on.sum() / rate - 0.5) <= 1.1 / rate                  # 0.5 s, to a frame
     t_on = z["time"][on][0]
     offs = z["event_right_foot_off"]
     assert 0 < t_on - offs[offs <= t_on].max() < 0.06                 # just after a toe off
     s = _truth(overground, "slip")
     spec = meta["films"]["slip"]["slip"]
     heel = s["markers_clean"][:, list(s["marker_labels"]).index("LHEE")]
-    vel = np.gradient(heel[:, 0], 0.01)
+    vel = np.gradient(heel[:, 0], 1.0 / rate)
     t0 = meta["films"]["slip"]["onset_time_s"]
     window = (s["time"] >= t0) & (s["time"] <= t0 + spec["duration"])
     disp = heel[window, 0].max() - heel[window, 0].min()
