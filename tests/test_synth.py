@@ -384,13 +384,10 @@ def _swing_ends_like_walking(t, knee, ankle, strikes, offs, *, label: str) -> No
     assert late_max and max(late_max) < 15
 
 
-@pytest.mark.shared_data
-def test_swing_end_criterion_holds_for_a_real_walker(data):
-    """The swing-end criterion the walker is held to, applied to a person as Vicon measured
-    them: gait-pig's stored Plug-in Gait knee and ankle angles (read with ezc3d) and its stored
-    events, on the frames where both angles are stored (two strikes a side). Measured: knee
-    −1.3…−3.2° at heel strike (a little hyperextended), ankle at most −3.7° (left) and −5.7°
-    (right) late in swing."""
+def _gait_pig(data):
+    """gait-pig.c3d as Vicon stored it, read with ezc3d: (time (n,) s, label → (n,) getter of a
+    stored point's first component with its unset frames NaN, side → {"Foot Strike", "Foot Off"}
+    → sorted event times)."""
     import ezc3d
     c = ezc3d.c3d(str(data / "c3d" / "plugin_gait" / "gait-pig.c3d"))
     labels = c["parameters"]["POINT"]["LABELS"]["value"]
@@ -400,17 +397,122 @@ def test_swing_end_criterion_holds_for_a_real_walker(data):
     ev = c["parameters"]["EVENT"]
     times = np.asarray(ev["TIMES"]["value"], float)
     times = times[1] if times.ndim == 2 else times
+
+    def first_component(label):
+        a = pts[0, labels.index(label)]
+        return np.where(np.isfinite(a) & (a != 0.0), a, np.nan)
+    events = {side: {lab: np.sort(times[[cx == side and lb == lab for cx, lb in zip(ev["CONTEXTS"]["value"], ev["LABELS"]["value"])]])
+                     for lab in ("Foot Strike", "Foot Off")} for side in ("Left", "Right")}
+    return t, first_component, events
+
+
+@pytest.mark.shared_data
+def test_swing_end_criterion_holds_for_a_real_walker(data):
+    """The swing-end criterion the walker is held to, applied to a person as Vicon measured
+    them: gait-pig's stored Plug-in Gait knee and ankle angles (read with ezc3d) and its stored
+    events, on the frames where both angles are stored (two strikes a side). Measured: knee
+    −1.3…−3.2° at heel strike (a little hyperextended), ankle at most −3.7° (left) and −5.7°
+    (right) late in swing."""
+    t, angle, events = _gait_pig(data)
     for side in ("Left", "Right"):
-        def angle(name):
-            a = pts[0, labels.index(f"A22:{side[0]}{name}Angles")]
-            return np.where(np.isfinite(a), a, np.nan)
-        knee, ankle = angle("Knee"), angle("Ankle")
-        of = {lab: np.sort(times[[cx == side and lb == lab for cx, lb in zip(ev["CONTEXTS"]["value"], ev["LABELS"]["value"])]])
-              for lab in ("Foot Strike", "Foot Off")}
+        knee, ankle = angle(f"A22:{side[0]}KneeAngles"), angle(f"A22:{side[0]}AnkleAngles")
+        of = events[side]
         ok = np.isfinite(knee) & np.isfinite(ankle)
         last = t[ok][-1]
         _swing_ends_like_walking(t[ok], knee[ok], ankle[ok], of["Foot Strike"][of["Foot Strike"] <= last],
                                  of["Foot Off"], label=side)
+
+
+#: Plug-in Gait names of the Schwartz et al. (2008) angle curves of the joints
+_PIG_ANGLE = {"hip": "HipAngles", "knee": "KneeAngles", "ankle": "AnkleAngles"}
+
+
+def _cycle_mean(t, angle, strikes):
+    """Mean (101,) over the whole cycles between consecutive ``strikes`` of ``angle`` (n,) at
+    ``t`` (n,) (NaN where it is not stored throughout one), and how many cycles."""
+    pct = np.linspace(0.0, 100.0, 101)
+    ok = np.isfinite(angle)
+    cycles = [np.interp(a + pct / 100 * (b - a), t[ok], angle[ok]) for a, b in zip(strikes[:-1], strikes[1:])
+              if a >= t[0] and b <= t[-1] and ok[(t >= a) & (t <= b)].all()]
+    return (np.mean(cycles, axis=0) if cycles else np.full(101, np.nan)), len(cycles)
+
+
+def _angles_like_peoples(curves: dict, norms: dict) -> dict:
+    """Share of the Schwartz et al. (2008) free-speed band's points (``norms``) at which each
+    sagittal angle curve of ``curves`` ((joint, side) → (101,) deg over the cycle from heel
+    strike) lies within the band widened by 5°, the curve's mean offset from the band's middle
+    taken out first, and that offset (deg): (joint, side) → (share, offset)."""
+    out = {}
+    for (joint, side), m in curves.items():
+        band = np.asarray(norms[_PIG_ANGLE[joint]]["X"], float)
+        pct, lo, hi = band[:, 0], band[:, 1], band[:, 2]
+        m = np.interp(pct, np.linspace(0.0, 100.0, len(m)), m)
+        offset = float(np.mean(m - 0.5 * (lo + hi)))
+        m = m - offset
+        out[(joint, side)] = (float(np.mean((m >= lo - 5.0) & (m <= hi + 5.0))), offset)
+    return out
+
+
+@pytest.mark.shared_data
+@pytest.mark.xfail(strict=True, reason=(
+    "the walker's sagittal hip and ankle angles leave people's band: inside (widened by 5°, "
+    "the curve's offset taken out) at 0.86 (hip, 8.1° beyond at 76 % of the cycle: it flexes to "
+    "48° at 75 % and 52° at 80 %, people 26° and 32°) and 0.75 (ankle, 14° beyond at 76 %: "
+    "plantarflexed at −26° at 75 %, people −4°) of the band's points, knee 1.00; the prototype "
+    "solved gait (branch s32-solved) has 1.00 at all three (docs/walker_vs_people.md §6)"))
+def test_walker_joint_angles_like_peoples(overground, schwartz_free):
+    """The issue's "joint kinematics that look like normal walking", against people's: the
+    walker's exact sagittal hip, knee and ankle angles (:func:`gaitlab.joints.joint_angles_of`
+    of its segment rotations; mean over the cycles of walk01, each side) lie within the
+    Schwartz et al. (2008) free-speed band widened by 5°, at 95 % or more of the band's 51
+    points, once each curve's mean offset from the band's middle is taken out (what differs by
+    model: Plug-in Gait's pelvic tilt and its ankle's static offset put gait-pig's own hip 10–12°
+    and its ankle 3–5° below the band's middle). Real walkers meet it
+    (:func:`test_joint_angle_criterion_holds_for_real_walkers`)."""
+    from gaitlab.joints import joint_angles_of
+    z = _truth(overground, "walk01")
+    t, R = z["time"], z["R"]
+    curves = {}
+    for joint, prox, dist in (("hip", "pelvis", "thigh"), ("knee", "thigh", "shank"), ("ankle", "shank", "foot")):
+        for side in ("left", "right"):
+            p = prox if prox == "pelvis" else f"{prox}_{side[0]}"
+            a = joint_angles_of(R[:, SEGMENTS.index(p)], R[:, SEGMENTS.index(f"{dist}_{side[0]}")], joint=joint, side=side)
+            curves[(joint, side)], n = _cycle_mean(t, np.degrees(a[:, 0]), z[f"event_{side}_foot_strike"])
+            assert n >= 2
+    got = _angles_like_peoples(curves, schwartz_free)
+    print("share inside people's band (offset, deg):", {f"{j} {s}": (round(v, 2), round(o, 1)) for (j, s), (v, o) in got.items()})
+    assert min(v for v, _ in got.values()) >= 0.95
+
+
+@pytest.mark.shared_data
+def test_joint_angle_criterion_holds_for_real_walkers(data, schwartz_free, qualisys_angles):
+    """The criterion of :func:`test_walker_joint_angles_like_peoples` applied to two people:
+    gait-pig's stored Plug-in Gait angles (the model of the norms; one whole cycle a side where
+    all are stored, the left knee none) and c3d.org's Qualisys subject through the pipeline's
+    IOR model and its JCS angles (one cycle a side). Measured: gait-pig 1.00 at every joint
+    (offsets: hip −10.4/−11.7°, ankle −3.3/−5.4°, right knee −8.4°); Qualisys 1.00, but the right
+    ankle 0.98 (+0.1° beyond at 54 %; offsets −4.9…+3.8°)."""
+    t, angle, events = _gait_pig(data)
+    curves = {}
+    for joint in _PIG_ANGLE:
+        for side in ("Left", "Right"):
+            m, n = _cycle_mean(t, angle(f"A22:{side[0]}{_PIG_ANGLE[joint]}"), events[side]["Foot Strike"])
+            if n:
+                curves[(joint, side.lower())] = m
+    assert len(curves) == 5                                   # the left knee has no whole cycle
+    pig = _angles_like_peoples(curves, schwartz_free)
+    ja, g = qualisys_angles
+    curves = {}
+    for joint in _PIG_ANGLE:
+        for side in ("left", "right"):
+            curves[(joint, side)], n = _cycle_mean(ja.time, np.degrees(ja.angles[(joint, side)][:, 0]),
+                                                   g.events.of("foot_strike", side))
+            assert n == 1
+    qual = _angles_like_peoples(curves, schwartz_free)
+    for name, got in (("gait-pig", pig), ("Qualisys", qual)):
+        print(name, "share inside people's band (offset, deg):",
+              {f"{j} {s}": (round(v, 2), round(o, 1)) for (j, s), (v, o) in got.items()})
+        assert min(v for v, _ in got.values()) >= 0.95, name
 
 
 def _zxy_angles(R: np.ndarray) -> np.ndarray:
@@ -459,6 +561,22 @@ def qualisys_body(data):
     w = wrenches(t, fm)
     g = gait_events(t, fm, w)
     return w, g, joint_loads(t, fm, joint_centres(t, fm, segment_poses(t, fm)), w, g)
+
+
+@pytest.fixture(scope="module")
+def qualisys_angles(data):
+    """c3d.org's Qualisys sample through the pipeline to its IOR model's joint angles, at the
+    pipeline's default cut-off: (joint angles, gait events)."""
+    import gaitlab
+    from gaitlab.events import gait_events
+    from gaitlab.forceplates import wrenches
+    from gaitlab.joints import joint_angles, joint_centres
+    from gaitlab.signal import filtered_markers
+    from gaitlab.tracking import segment_poses
+    t = gaitlab.read_trial(data / "c3d" / "other" / "Qualisys.c3d")
+    fm = filtered_markers(t)
+    g = gait_events(t, fm, wrenches(t, fm))
+    return joint_angles(t, joint_centres(t, fm, segment_poses(t, fm)), g), g
 
 
 @pytest.mark.shared_data
