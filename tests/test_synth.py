@@ -448,12 +448,6 @@ def _angles_like_peoples(curves: dict, norms: dict) -> dict:
 
 
 @pytest.mark.shared_data
-@pytest.mark.xfail(strict=True, reason=(
-    "the walker's sagittal hip and ankle angles leave people's band: inside (widened by 5°, "
-    "the curve's offset taken out) at 0.86 (hip, 8.1° beyond at 76 % of the cycle: it flexes to "
-    "48° at 75 % and 52° at 80 %, people 26° and 32°) and 0.75 (ankle, 14° beyond at 76 %: "
-    "plantarflexed at −26° at 75 %, people −4°) of the band's points, knee 1.00; the prototype "
-    "solved gait (branch s32-solved) has 1.00 at all three (docs/walker_vs_people.md §6)"))
 def test_walker_joint_angles_like_peoples(overground, schwartz_free):
     """The issue's "joint kinematics that look like normal walking", against people's: the
     walker's exact sagittal hip, knee and ankle angles (:func:`gaitlab.joints.joint_angles_of`
