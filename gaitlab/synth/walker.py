@@ -689,6 +689,7 @@ class Walk:
 DS_VP_HEIGHT = 0.15
 #: the share of the load below which a foot's squeeze fades out
 DS_FADE = 0.2
+FADE_OUT = 0.01
 
 
 def _weight_shift(p: WalkerParams, feet: dict) -> np.ndarray:
@@ -766,7 +767,7 @@ def _loads(t: np.ndarray, p: WalkerParams, feet: dict, dyn: Dynamics):
         sr = np.nan_to_num(feet["right"].stance_s, nan=9.0)[both]
         share = np.where(sl < sr, w["left"][both], w["right"][both])
         fade = (s5(J.const(np.clip(share / DS_FADE, 0.0, 1.0))).v
-                * s5(J.const(np.clip((1.0 - share) / (0.25 * DS_FADE), 0.0, 1.0))).v)
+                * s5(J.const(np.clip((1.0 - share) / (FADE_OUT * DS_FADE), 0.0, 1.0))).v)
         sq = -num / den * fade
         out_f["left"][both] += sq[:, None] * u
         out_f["right"][both] -= sq[:, None] * u
