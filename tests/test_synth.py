@@ -48,6 +48,26 @@ def _ezc3d_plates(path):
     return out
 
 
+@pytest.mark.parametrize("knobs, says", [
+    (dict(point_rate=400.0), "analog_rate = 1000.0: must be a whole multiple of point_rate (400 Hz)"),
+    (dict(analog_rate=50.0), "whole multiple of point_rate"),
+    (dict(point_rate=0.0), "point_rate = 0.0: must be positive"),
+    (dict(marker_noise=-1e-3), "marker_noise = -0.001: must not be negative"),
+    (dict(n_walks=0), "n_walks = 0: must be a whole number, 1 or more"),
+    (dict(gap_markers=1.5), "gap_markers = 1.5"),
+    (dict(soft_tissue=(0.01, -0.01)), "soft_tissue"),
+])
+def test_lab_knobs_are_checked_before_anything_is_generated(tmp_path, knobs, says):
+    """A lab that cannot be written is refused when it is made, with the knob and the reason
+    (before this check, a 400 Hz capture over 1000 Hz plates failed only when the first C3D was
+    written, naming static.c3d), and nothing is written."""
+    with pytest.raises(ValueError) as e:
+        write_session(tmp_path / "s", seed=1, lab=LabConfig(**knobs))
+    assert says in str(e.value) and str(e.value).startswith("LabConfig.")
+    assert not (tmp_path / "s").exists()
+    LabConfig(point_rate=200.0, analog_rate=2000.0, soft_tissue=(0.02, 0.0))   # these are fine
+
+
 def test_deterministic(tmp_path):
     """Same seed, byte-identical files (every file of the session and its truth), whether the
     walking trials' exact states are computed in worker processes or not."""

@@ -61,6 +61,32 @@ class LabConfig:
     film_gain: float = 0.85               # film's summed force / true vertical force
     film_lag: float = 0.137               # s: the film starts this long after the capture
 
+    def __post_init__(self):
+        """Check the knobs before anything is generated: a lab that cannot be written (an analog
+        rate that is not a whole multiple of the point rate: C3D stores whole analog samples per
+        frame) fails here, naming the knob, not at the first file written."""
+        def bad(name, why):
+            raise ValueError(f"LabConfig.{name} = {getattr(self, name)!r}: {why}")
+        for name in ("point_rate", "analog_rate", "film_rate", "film_gain"):
+            if not getattr(self, name) > 0:
+                bad(name, "must be positive")
+        ratio = self.analog_rate / self.point_rate
+        if ratio < 1 or abs(ratio - round(ratio)) > 1e-9:
+            bad("analog_rate", f"must be a whole multiple of point_rate ({self.point_rate:g} Hz): "
+                               "a C3D frame holds a whole number of analog samples")
+        for name in ("marker_noise", "gap_length", "plate_noise", "film_lag"):
+            if not getattr(self, name) >= 0:
+                bad(name, "must not be negative")
+        for name in ("gap_markers", "dropped_frames"):
+            if int(getattr(self, name)) != getattr(self, name) or getattr(self, name) < 0:
+                bad(name, "must be a whole number, 0 or more")
+        for name in ("n_walks", "walk_strides"):
+            if int(getattr(self, name)) != getattr(self, name) or getattr(self, name) < 1:
+                bad(name, "must be a whole number, 1 or more")
+        st = self.soft_tissue if isinstance(self.soft_tissue, tuple) else (self.soft_tissue,)
+        if len(st) not in (1, 2) or not all(v >= 0 for v in st):
+            bad("soft_tissue", "must be one value or a (left, right) pair, none negative")
+
 
 # ------------------------------------------------------------------------------ plates
 
