@@ -20,8 +20,9 @@ consistent gait, by least squares over one stride (:class:`PeopleGait`):
   trunk, head and arms as :func:`~gaitlab.synth.walker.upper_rotations` moves them) on the
   feet's nominal heel-to-toe path (:func:`~gaitlab.synth.walker.nominal_cop_local`), shared by
   the weight shift of :func:`~gaitlab.synth.walker._weight_shift`;
-- the angles near people's, the corrections smooth, the pelvis's accelerations small, the
-  swing foot at least 1 cm above the floor and the knee at least 2° flexed;
+- the angles near people's, the corrections smooth and their high harmonics small
+  (:data:`W_HI`), the pelvis's accelerations small, the swing foot at least 1 cm above the floor
+  and the knee at least 3° flexed;
 - the vertical ground reaction not rising just before each heel strike (:data:`W_FZ`): people's
   push-off force peaks in terminal stance with a flat top, before the other foot strikes.
 
@@ -91,11 +92,11 @@ SWAY, SWAY_PHASE = 0.0235, 0.385
 #: (30 per N over the last 6 % of the cycle: the push-off ankle moment's peak loses 1.6 % and
 #: gains 0.5 % under a 6 Hz low-pass of the truth, against 6.4 and 4.3 % without)
 W_FZ, FZ_LATE = 30.0, 0.06
-#: a penalty on each correction's harmonic k, (k / HI_K0)^HI_P per rad, weighted W_HI
+#: each correction's harmonic k penalised by W_HI (k / HI_K0)^HI_P per rad: without it harmonics
+#: 11–20, at most 0.03°, still gave the planted foot and shank 0.25–0.37 m/s² RMS of
+#: acceleration above 10 Hz in mid-stance, and the hip moment a ~14 Hz ringing (with it: 0.05;
+#: the planted residual unchanged)
 W_HI, HI_K0, HI_P = 1e5, 8.0, 6
-#: single support (and VP_BEFORE of the cycle before it): the ground reaction's line passes
-#: VP_HEIGHT above the COM (the miss there, m, weighted W_VP)
-W_VP, VP_HEIGHT, VP_BEFORE = 0.0, 0.15, 0.03
 G = 9.81
 
 
@@ -293,8 +294,7 @@ class _Problem:
         # the late single-support samples before each heel strike (the other foot's push-off)
         late = ((u > 0.5 - FZ_LATE) & (u <= 0.5)) | (u > 1.0 - FZ_LATE)
         self.fz_late = np.flatnonzero(late)
-        sf = p.stance_fraction
-        self.vp_sel = np.flatnonzero(((u > sf - 0.5 - VP_BEFORE) & (u < 0.5)) | (u > sf - VP_BEFORE))
+
         self.m_k = 2 * K + 1
         self.m_p = 2 * len(_ks(Kp, True)) + 1
         self.n_par = 3 * self.m_k + 2 * self.m_p
@@ -365,26 +365,20 @@ class _Problem:
         """The sagittal COP (…, n) of the whole body's dynamics (zero moment about it, floor z = 0)."""
         return self.cop_fz(x, legs)[0]
 
-    def cop_fz(self, x, legs, *, with_fx: bool = False):
+    def cop_fz(self, x, legs):
         """The sagittal COP (…, n) and the total vertical ground reaction (…, n), N."""
         mx, mz = self.mid(x)
-        num, den, fx, mcx, mcz = -self.up_Hdot_y, 0.0, 0.0, 0.0, 0.0
+        num, den = -self.up_Hdot_y, 0.0
         for m, c, a in self.up:
             X, Z, AX, AZ = c[:, 0] + mx[0], c[:, 2] + mz[0], a[:, 0] + mx[2], a[:, 2] + mz[2]
             num = num + m * (X * (AZ + G) - Z * AX)
             den = den + m * (AZ + G)
-            fx = fx + m * AX
-            mcx, mcz = mcx + m * X, mcz + m * Z
         for L in legs:
             for s, (cv, _, ca) in L["com"].items():
                 sp = self.seg[s + "_l"]
                 num = num + sp.mass * (cv[..., 0] * (ca[..., 1] + G) - cv[..., 1] * ca[..., 0]) \
                     - sp.inertia[1, 1] * L["alpha"][s]
                 den = den + sp.mass * (ca[..., 1] + G)
-                fx = fx + sp.mass * ca[..., 0]
-                mcx, mcz = mcx + sp.mass * cv[..., 0], mcz + sp.mass * cv[..., 1]
-        if with_fx:
-            return num / den, den, fx, mcx / self.mass, mcz / self.mass
         return num / den, den
 
     def flat_mtp(self):
@@ -408,11 +402,9 @@ class _Problem:
         r += [W_PLANTED * np.minimum(0.0, hz[..., sw] - CLEARANCE),
               W_PLANTED * np.minimum(0.0, mz[..., sw] - fz - CLEARANCE)]
         r += [0.1 * W_PLANTED * np.minimum(0.0, L["knee_flexion"] - np.deg2rad(KNEE_MIN_DEG))]
-        cop, fz, fx, cx, cz = self.cop_fz(x, (L, R), with_fx=True)
+        cop, fz = self.cop_fz(x, (L, R))
         r.append(W_COP * (cop - self.cop_target))
-        if W_VP:
-            ss = self.vp_sel
-            r.append(W_VP * ((cz[..., ss] + VP_HEIGHT) * fx[..., ss] / fz[..., ss] - (cx[..., ss] - cop[..., ss])))
+
         if W_FZ:
             rise = fz[..., self.fz_late] - fz[..., self.fz_late - 1]
             r.append(W_FZ * np.maximum(0.0, rise))

@@ -687,8 +687,13 @@ class Walk:
 #: between them allows, in double support (people's ground reactions point at a "virtual
 #: pivot" ~0.1–0.3 m above the COM; None: both feet carry a share of the same resultant)
 DS_VP_HEIGHT = 0.15
-#: the share of the load below which a foot's squeeze fades out
+#: the leading foot's share of the load over which its squeeze fades in after its strike
 DS_FADE = 0.2
+#: the trailing foot's share of the load (as a fraction of DS_FADE) over which the squeeze fades
+#: out before its toe off: 0.2 % of the load, the last ~0.4 ms. Over 5 % (the last ~10 ms) the
+#: fade put a +0.07 N·m/kg spike into the leading hip's moment, which 100 Hz samples caught
+#: anywhere from its foot to its top; over 20–40 % it raised the hip's loading peak to
+#: 0.9–1.06 N·m/kg. The squeeze needed there is small by itself (~0.003 BW)
 FADE_OUT = 0.01
 
 
@@ -761,8 +766,8 @@ def _loads(t: np.ndarray, p: WalkerParams, feet: dict, dyn: Dynamics):
             num += np.sum(g * h, axis=1)
             den += np.sum(h * h, axis=1)
         # faded in as the leading foot's share of the load grows to DS_FADE after its strike, and
-        # out over the trailing foot's last quarter of that (a foot with no load takes no
-        # horizontal force; the squeeze is down to ~0.003 BW there by itself), smoothly (C2)
+        # out over the trailing foot's last FADE_OUT · DS_FADE of it (a foot with no load takes no
+        # horizontal force), smoothly (C2)
         sl = np.nan_to_num(feet["left"].stance_s, nan=9.0)[both]
         sr = np.nan_to_num(feet["right"].stance_s, nan=9.0)[both]
         share = np.where(sl < sr, w["left"][both], w["right"][both])
