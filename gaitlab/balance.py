@@ -111,19 +111,27 @@ def rcof(force: np.ndarray, *, threshold: float) -> np.ndarray:
 #: falling transient of a 200 Hz record once passed for the trough, and the peak counted was
 #: that transient, 68 % above the true loading peak)
 RCOF_MIN_RISE = 0.01
+#: the loading and the push-off windows of :func:`rcof_peaks`: the first and the last fractions
+#: of stance
+RCOF_LOADING_WINDOW, RCOF_PUSHOFF_WINDOW = 0.25, 0.4
 
 
 def rcof_peaks(r: np.ndarray, time: np.ndarray, strike: float, off: float) -> tuple[float, float]:
     """(loading peak, push-off peak) of one stance's RCOF.
 
-    Loading: the first 25 % of stance. The RCOF is large for a sample or two after Fz crosses
+    Loading: the first 25 % of stance (:data:`RCOF_LOADING_WINDOW`). The RCOF is large for a sample or two after Fz crosses
     the threshold (a small Fz in the denominator); as in the rising-COF method of Chang et al.
     (2012) the peak counted is the maximum after the curve's first trough, i.e. on its rise: the
     first local minimum after which the curve rises by at least :data:`RCOF_MIN_RISE` (a
     heel-strike transient before it is passed over), or, where there is none, the window's
-    first sample if the curve starts rising. Push-off: the last 40 % of stance, mirrored (the
-    maximum before the last such trough). NaN where a window has no such rise."""
-    def peak(x):
+    first sample if the curve starts rising; NaN where the window holds the transient alone.
+    Push-off: the last 40 % of stance (:data:`RCOF_PUSHOFF_WINDOW`), mirrored (the maximum before the last such trough); where
+    there is none, the window's maximum. The RCOF often rises all the way to toe off, the
+    propulsive shear falling no faster than the load (with at most a shoulder, shallower than
+    :data:`RCOF_MIN_RISE`, where the other foot strikes); its peak is then its last sample above
+    the threshold. (Before stop 32 such a stance had no push-off peak, and noise on the rise,
+    making a trough of its own, decided whether one was reported.)"""
+    def peak(x, *, monotone_end: bool):
         x = x[np.isfinite(x)]
         if x.size < 3:
             return np.nan
@@ -133,12 +141,21 @@ def rcof_peaks(r: np.ndarray, time: np.ndarray, strike: float, off: float) -> tu
         troughs = minima[later_max[minima] - x[minima] >= RCOF_MIN_RISE]
         if troughs.size:
             return float(later_max[troughs[0]])
-        return float(x.max()) if d[0] > 0 else np.nan
+        return float(x.max()) if (d[0] > 0 or monotone_end) else np.nan
 
     T = off - strike
-    load = (time >= strike) & (time <= strike + 0.25 * T)
-    push = (time >= off - 0.4 * T) & (time <= off)
-    return peak(r[load]), peak(r[push][::-1])
+    load = (time >= strike) & (time <= strike + RCOF_LOADING_WINDOW * T)
+    push = (time >= off - RCOF_PUSHOFF_WINDOW * T) & (time <= off)
+    return peak(r[load], monotone_end=False), peak(r[push][::-1], monotone_end=True)
+
+
+def rcof_pushoff_at_toe_off(r: np.ndarray, time: np.ndarray, strike: float, off: float) -> bool:
+    """Whether one stance's push-off RCOF peak (:func:`rcof_peaks`) is its last sample above
+    the threshold: a curve that rises all the way to toe off."""
+    T = off - strike
+    push = r[(time >= off - RCOF_PUSHOFF_WINDOW * T) & (time <= off)]
+    push = push[np.isfinite(push)]
+    return bool(push.size) and rcof_peaks(r, time, strike, off)[1] == push[-1]
 
 
 # ------------------------------------------------------------------ stability
@@ -498,6 +515,7 @@ def balance_metrics(trial, filtered_markers, wrenches, gait_events, joint_loads=
         if r["metric"] == "stride_length":
             stride_by_side.setdefault(r["side"], []).append(r["value"])
     n_risk = 0
+    rising_to_off = []                 # stances whose push-off RCOF rises to toe off
     steps = []
     slipping = {s: np.zeros(len(time), bool) for s in ("left", "right")}
     for side in ("left", "right"):
@@ -531,6 +549,8 @@ def balance_metrics(trial, filtered_markers, wrenches, gait_events, joint_loads=
                 lp, pp = rcof_peaks(r_foot[side], time, t0, off)
                 rows.append(dict(side=side, cycle=c, metric="peak_rcof_loading", unit="1", value=lp))
                 rows.append(dict(side=side, cycle=c, metric="peak_rcof_pushoff", unit="1", value=pp))
+                if np.isfinite(pp) and rcof_pushoff_at_toe_off(r_foot[side], time, t0, off):
+                    rising_to_off.append(f"{side} {c}")
                 if available_cof is not None and np.isfinite(lp) and lp > available_cof:
                     n_risk += 1
                 st = (time >= t0) & (time <= off)
@@ -644,6 +664,10 @@ def balance_metrics(trial, filtered_markers, wrenches, gait_events, joint_loads=
                               value=float((F2[1] - limy) * np.sign(width)))]
     if available_cof is not None:
         rows.append(dict(metric="rcof_steps_at_risk", unit="count", value=float(n_risk)))
+    if rising_to_off:
+        notes["rcof_pushoff"] = (f"rises all the way to toe off in {', '.join(rising_to_off)}: the push-off "
+                                 f"peak there is its last value above the threshold ({rcof_threshold_bw:.0%} "
+                                 "of body weight), which sets it")
     # slip phases S1–S4 where a slip was found: contact from the events (strike to off)
     if any(v.any() for v in slipping.values()):
         contact = {side: stance_mask(ev, side, time) for side in ("left", "right")}

@@ -152,6 +152,26 @@ def test_rcof_peaks_skip_a_wiggle_on_the_falling_transient():
     assert np.isnan(rcof_peaks(flat, t, 0.0, 1.0)[0])
 
 
+def test_rcof_push_off_peak_of_a_rise_to_toe_off():
+    """A push-off RCOF that rises all the way to toe off, with a shoulder shallower than
+    :data:`~gaitlab.balance.RCOF_MIN_RISE` where the other foot strikes (the synthetic walker's
+    shape: 0.253 at 83 % of stance, 0.247 at 86 %, 0.297 at the threshold), has its peak at its
+    last sample above the threshold; a noise trough near that end (a dip of 0.012 three samples
+    from it) changes the peak by no more than the dip. Before, the first gave NaN and the
+    second a number, so noise decided whether a peak was reported."""
+    from gaitlab.balance import RCOF_MIN_RISE
+    t = np.linspace(0.0, 1.0, 201)
+    r = np.interp(t, [0.0, 0.6, 0.83, 0.86, 0.96, 1.0], [0.08, 0.05, 0.253, 0.247, 0.297, 0.297])
+    r[t > 0.96] = np.nan                                           # under the threshold
+    assert 0.253 - 0.247 < RCOF_MIN_RISE
+    assert rcof_peaks(r, t, 0.0, 1.0)[1] == pytest.approx(0.297)
+    noisy = r.copy()
+    i = np.flatnonzero(np.isfinite(noisy))[-3]
+    noisy[i] -= 0.012
+    pp = rcof_peaks(noisy, t, 0.0, 1.0)[1]
+    assert np.isfinite(pp) and abs(pp - 0.297) <= 0.012
+
+
 def test_rcof_noise_free_equals_truth_metrics(quiet):
     """Noise-free lab: every loading and push-off RCOF peak the stage reports (plates read
     from the file, assigned to the feet, peaks in the stance windows of the detected events)
@@ -503,8 +523,11 @@ def test_ior_marker_set_on_the_synthetic_walk(session):
 
 @pytest.mark.shared_data
 def test_real_files_rcof_and_margins(data):
-    """gait-raw.c3d and the Qualisys file: loading RCOF peaks between 0.1 and 0.35 (issue) and
-    margins of stability at every foot strike. gait-raw's Plug-in Gait lower-body model has no
+    """gait-raw.c3d and the Qualisys file: loading RCOF peaks between 0.1 and 0.35 (issue), a
+    push-off peak for every stance (measured 0.341 and 0.49; 0.52 and 0.41: on one stance of each
+    walk the RCOF rises all the way to toe off, so its peak is the value at the threshold, and the
+    stage notes which stance; before stop 32 those two had none) and margins of stability at
+    every foot strike. gait-raw's Plug-in Gait lower-body model has no
     trunk or arms (the file labels shoulder, elbow and wrist markers but never sees them), so it
     gets no whole-body H or placement limits, and the stage says so. The Qualisys file carries
     the IOR full-body set: whole-body H over its one cycle per side, the momentum balance against
@@ -521,8 +544,11 @@ def test_real_files_rcof_and_margins(data):
         b = balance_metrics(t, fm, w, g, joint_loads(t, fm, jc, w, g))
         rows = b.metrics()
         load = [r["value"] for r in rows if r["metric"] == "peak_rcof_loading"]
-        print(path.name, "loading RCOF", np.round(load, 3), b.notes)
+        push = [r["value"] for r in rows if r["metric"] == "peak_rcof_pushoff"]
+        print(path.name, "loading RCOF", np.round(load, 3), "push-off", np.round(push, 3), b.notes)
         assert len(load) == 2 and all(0.1 <= v <= 0.35 for v in load)
+        assert len(push) == 2 and all(np.isfinite(push))
+        assert "rises all the way to toe off" in b.notes["rcof_pushoff"]           # one stance each
         mos = [r["value"] for r in rows if r["metric"] in ("mos_ap", "mos_ml")]
         assert len(mos) >= 4 and all(np.isfinite(mos))
         if not whole:
