@@ -119,19 +119,20 @@ RCOF_LOADING_WINDOW, RCOF_PUSHOFF_WINDOW = 0.25, 0.4
 def rcof_peaks(r: np.ndarray, time: np.ndarray, strike: float, off: float) -> tuple[float, float]:
     """(loading peak, push-off peak) of one stance's RCOF.
 
-    Loading: the first 25 % of stance (:data:`RCOF_LOADING_WINDOW`). The RCOF is large for a sample or two after Fz crosses
-    the threshold (a small Fz in the denominator); as in the rising-COF method of Chang et al.
-    (2012) the peak counted is the maximum after the curve's first trough, i.e. on its rise: the
+    Loading: the first 25 % of stance (:data:`RCOF_LOADING_WINDOW`). The RCOF is large for a
+    sample or two after Fz crosses the threshold (a small Fz in the denominator); as in the
+    rising-COF method of Chang et al. (2012) the peak counted is the maximum after the curve's first trough, i.e. on its rise: the
     first local minimum after which the curve rises by at least :data:`RCOF_MIN_RISE` (a
     heel-strike transient before it is passed over), or, where there is none, the window's
     first sample if the curve starts rising; NaN where the window holds the transient alone.
-    Push-off: the last 40 % of stance (:data:`RCOF_PUSHOFF_WINDOW`), mirrored (the maximum before the last such trough); where
-    there is none, the window's maximum. The RCOF often rises all the way to toe off, the
-    propulsive shear falling no faster than the load (with at most a shoulder, shallower than
-    :data:`RCOF_MIN_RISE`, where the other foot strikes); its peak is then its last sample above
-    the threshold. (Before stop 32 such a stance had no push-off peak, and noise on the rise,
-    making a trough of its own, decided whether one was reported.)"""
-    def peak(x, *, monotone_end: bool):
+    Push-off: the maximum over the last 40 % of stance (:data:`RCOF_PUSHOFF_WINDOW`). The RCOF
+    often rises all the way to toe off, the propulsive shear falling no faster than the load
+    (with a shoulder where the other foot strikes), and its peak is then its last sample above
+    the threshold (:func:`rcof_pushoff_at_toe_off`). Until stop 32 push-off was the loading rule
+    mirrored (the maximum before the last trough, NaN without one): on such a curve it gave the
+    shoulder or the end, or nothing, as a dip of about :data:`RCOF_MIN_RISE` at the shoulder
+    went, so noise decided; the maximum moves with the data only as much as they move."""
+    def peak(x):
         x = x[np.isfinite(x)]
         if x.size < 3:
             return np.nan
@@ -141,12 +142,13 @@ def rcof_peaks(r: np.ndarray, time: np.ndarray, strike: float, off: float) -> tu
         troughs = minima[later_max[minima] - x[minima] >= RCOF_MIN_RISE]
         if troughs.size:
             return float(later_max[troughs[0]])
-        return float(x.max()) if (d[0] > 0 or monotone_end) else np.nan
+        return float(x.max()) if d[0] > 0 else np.nan
 
     T = off - strike
     load = (time >= strike) & (time <= strike + RCOF_LOADING_WINDOW * T)
     push = (time >= off - RCOF_PUSHOFF_WINDOW * T) & (time <= off)
-    return peak(r[load], monotone_end=False), peak(r[push][::-1], monotone_end=True)
+    pushed = r[push][np.isfinite(r[push])]
+    return peak(r[load]), (float(pushed.max()) if pushed.size else np.nan)
 
 
 def rcof_pushoff_at_toe_off(r: np.ndarray, time: np.ndarray, strike: float, off: float) -> bool:

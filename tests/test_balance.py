@@ -153,23 +153,27 @@ def test_rcof_peaks_skip_a_wiggle_on_the_falling_transient():
 
 
 def test_rcof_push_off_peak_of_a_rise_to_toe_off():
-    """A push-off RCOF that rises all the way to toe off, with a shoulder shallower than
-    :data:`~gaitlab.balance.RCOF_MIN_RISE` where the other foot strikes (the synthetic walker's
-    shape: 0.253 at 83 % of stance, 0.247 at 86 %, 0.297 at the threshold), has its peak at its
-    last sample above the threshold; a noise trough near that end (a dip of 0.012 three samples
-    from it) changes the peak by no more than the dip. Before, the first gave NaN and the
-    second a number, so noise decided whether a peak was reported."""
-    from gaitlab.balance import RCOF_MIN_RISE
+    """The push-off peak is the maximum of the last 40 % of stance. A curve that rises all the
+    way to toe off with a shoulder where the other foot strikes (the synthetic walker's shape:
+    0.253 at 83 % of stance, a dip, 0.297 at the threshold) has its peak at its last sample
+    above the threshold, however deep the shoulder's dip, and a noise trough near that end
+    moves it by no more than the noise. Until stop 32 the rule was the loading one mirrored (the
+    maximum before the last trough of at least :data:`~gaitlab.balance.RCOF_MIN_RISE`): with a
+    dip of 0.006 it gave NaN, with one of 0.015 the shoulder (0.253), with the noise trough the
+    end, so noise decided between three answers 0.04 apart."""
+    from gaitlab.balance import rcof_pushoff_at_toe_off
     t = np.linspace(0.0, 1.0, 201)
-    r = np.interp(t, [0.0, 0.6, 0.83, 0.86, 0.96, 1.0], [0.08, 0.05, 0.253, 0.247, 0.297, 0.297])
-    r[t > 0.96] = np.nan                                           # under the threshold
-    assert 0.253 - 0.247 < RCOF_MIN_RISE
-    assert rcof_peaks(r, t, 0.0, 1.0)[1] == pytest.approx(0.297)
-    noisy = r.copy()
-    i = np.flatnonzero(np.isfinite(noisy))[-3]
-    noisy[i] -= 0.012
-    pp = rcof_peaks(noisy, t, 0.0, 1.0)[1]
-    assert np.isfinite(pp) and abs(pp - 0.297) <= 0.012
+    for dip in (0.006, 0.015):
+        r = np.interp(t, [0.0, 0.6, 0.83, 0.86, 0.96, 1.0], [0.08, 0.05, 0.253, 0.253 - dip, 0.297, 0.297])
+        r[t > 0.96] = np.nan                                       # under the threshold
+        assert rcof_peaks(r, t, 0.0, 1.0)[1] == pytest.approx(0.297)
+        assert rcof_pushoff_at_toe_off(r, t, 0.0, 1.0)
+        noisy = r.copy()
+        noisy[np.flatnonzero(np.isfinite(noisy))[-3]] -= 0.012     # a noise trough near the end
+        assert rcof_peaks(noisy, t, 0.0, 1.0)[1] == pytest.approx(0.297)
+    peaked = np.interp(t, [0.0, 0.6, 0.77, 1.0], [0.08, 0.05, 0.2, 0.05])  # main's walker's shape
+    assert rcof_peaks(peaked, t, 0.0, 1.0)[1] == pytest.approx(0.2, abs=1e-3)
+    assert not rcof_pushoff_at_toe_off(peaked, t, 0.0, 1.0)
 
 
 def test_rcof_noise_free_equals_truth_metrics(quiet):
