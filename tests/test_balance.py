@@ -199,8 +199,9 @@ def test_limits_and_margins_noise_free_equal_truth_metrics(quiet):
     ``truth_metrics.csv`` (the same definitions applied to the walker's exact COM, H, foot loads,
     COPs, markers and events) within 0.5 % (issue): the sagittal limit and placement as % of
     stride, the frontal limit as % of step width, the AP and ML margins of stability (measured
-    within 0.2 %, 0.14 %, 0.27 % and 0.1 %); the sagittal placement margin, a difference of two
-    near-equal positions, within 0.5 % of stride (measured 2 mm). The walker's segments are
+    within 0.004 %, 0.21 %, 0.15 %, 0.11 % and 0.007 %; the walker before stop 32's within
+    0.2–0.33 % for the limits and placements); the sagittal placement margin, a difference of
+    two near-equal positions, within 0.5 % of stride (measured 0.9 and 1.4 mm). The walker's segments are
     placed by the body model's own rules, so what is left is measurement: joint centres,
     tracking, differentiation, event detection. At the 6 Hz marker default the filtered heel is
     3 mm off at heel strike, where it stops sharply (MoS AP 1.5 % off)."""
@@ -218,27 +219,29 @@ def test_limits_and_margins_noise_free_equal_truth_metrics(quiet):
     assert max(abs(e) for e in err.values()) < 0.005
     stride = np.mean([r["value"] for r in g.spatiotemporal if r["metric"] == "stride_length"])
     margins = [(v - truth[k]) / stride for k, v in rows.items() if k[2] == "placement_margin_sagittal"]
+    print("sagittal placement margin errors (mm):", [round(float(1e3 * e * stride), 2) for e in margins])
     assert margins and max(abs(e) for e in margins) < 0.005
 
 
 def test_walk_against_truth_with_default_noise(session, noisy_walk):
     """Default noise, markers and plates low-passed at :data:`BODY_CUTOFF_HZ` for the body's
     dynamics: per-cycle sagittal and transverse WBAM ranges within 5 % of the truth's (issue;
-    measured on this seed −0.4…+0.2 % and −3.8…−0.2 %; over seeds 3–8, 36 cycles, −1.0…+0.3 %
-    and −3.8…+2.7 %; noise-free −0.6…−0.5 % and −1.6…−1.1 % (the filter and the de Leva
-    model). Before the trunk, pelvis and foot frames were carried by their clusters
-    (:func:`gaitlab.body.cluster_carried`), the limbs' lateral axes likewise
+    measured on this seed −0.8…+1.4 % and −3.4…+1.6 %; over seeds 3–8, 36 cycles, −1.1…+2.8 %
+    and −3.4…+4.8 %; noise-free −1.0…−0.7 % and −1.1…−0.9 %: the filter and the de Leva model;
+    the walker before stop 32's, whose ranges were 2.95 and 1.6–1.8 times a person's, −1.0…+0.3 %
+    and −3.8…+2.7 % over seeds 3–8). Before the trunk, pelvis and foot frames were carried by
+    their clusters (:func:`gaitlab.body.cluster_carried`), the limbs' lateral axes likewise
     (:func:`gaitlab.body.cluster_direction`) and the head's origin by the head
-    (:func:`gaitlab.body.carried_point`) they were −1.2…+0.9 % and −3.7…+4.1 % over seeds 3–8,
-    and the noise of the whole-body H (seed 3, against the same walk noise-free)
-    0.072/0.067/0.030 kg·m²/s RMS frontal/sagittal/transverse, 0.18 at worst in transverse; now
-    0.048/0.045/0.022, 0.11 at worst; the frontal ranges in the test below);
-    loading and push-off RCOF peaks within 0.01 (issue) of the same definition applied to the
-    exact foot loads; the sagittal placement limit within 1 % of stride (issue) and the frontal
-    one within 5 % of step width of the limits computed from the exact H, COM and COPs; the MoS
-    as close as the body model's COM and velocity allow. At the pipeline's default 6 Hz the
-    filter takes 3.0–3.3 % of the sagittal WBAM ranges, 4.8–5.1 % of the frontal and 5.3–5.7 %
-    of the transverse ones (noise-free)."""
+    (:func:`gaitlab.body.carried_point`), the noise of the whole-body H (seed 3, against the same
+    walk noise-free, on that walker) was 0.072/0.067/0.030 kg·m²/s RMS frontal/sagittal/
+    transverse, 0.18 at worst in transverse; after, 0.048/0.045/0.022, 0.11 at worst (the frontal
+    ranges in the test below); loading and push-off RCOF peaks within 0.01 (issue) of the same
+    definition applied to the exact foot loads (measured within 0.001 and 0.005; loading 0.186–0.187,
+    in people's 0.17–0.25); the sagittal placement limit within 1 % of stride (issue) and the
+    frontal one within 5 % of step width of the limits computed from the exact H, COM and COPs;
+    the MoS as close as the body model's COM and velocity allow. At the pipeline's default 6 Hz
+    the filter takes 2.6–2.8 % of the sagittal WBAM ranges, 0.9–1.0 % of the frontal and
+    3.5–3.7 % of the transverse ones (noise-free)."""
     z, meta = _truth(session, "walk01")
     b, rows, g, jl, fm = noisy_walk
     m = meta["subject"]["mass_kg"]
@@ -281,14 +284,16 @@ def test_walk_against_truth_with_default_noise(session, noisy_walk):
 
 def test_frontal_wbam_range_at_default_noise(session, noisy_walk):
     """The issue's 5 % for the per-cycle frontal WBAM ranges at default noise (the sagittal and
-    transverse ones in the test above); measured on this seed −0.5…+0.4 %, over seeds 3–8
-    (36 cycles) −3.2…+3.0 %, noise-free −1.2…−0.8 %. Before the head's origin was carried by
-    the head (:func:`gaitlab.body.carried_point`; the head, 0.7 m above the body's COM, then
-    carried 0.051 of the frontal H's 0.069 kg·m²/s RMS of noise) they were −2.9…+5.3 % over
-    seeds 3–8, one cycle over 5 %. Until the walker's trunk and head moved as
-    a person's (:data:`gaitlab.synth.walker.UPPER_BODY`) its frontal range was 0.0057 of
-    M·h·√(g·h), about 0.6 of a person's, and 0.5 mm of marker noise moved it by up to 9 % (seeds 3–8:
-    −3.8…+9.0 %; no cut-off from 6 to 10 Hz kept every cycle within 5 %); it is now 0.011."""
+    transverse ones in the test above); measured on this seed +0.1…+2.2 %, noise-free −0.1…0 %.
+    Over seeds 3–8 (36 cycles) it does not hold everywhere: −0.4…+6.7 %, 4 cycles beyond 5 %, on
+    a frontal range of a person's size (0.019 of M·V·h_COM at the Qualisys subject's speed,
+    0.35 of that subject's; test_synth): noise lifts a range's top and drops its bottom, so it
+    errs upwards (mean +3 %). The walker before stop 32's, whose frontal range was 0.050 of
+    M·V·h_COM, gave −0.5…+0.4 % on this seed and −3.2…+3.0 % over seeds 3–8. Before the head's
+    origin was carried by the head (:func:`gaitlab.body.carried_point`; the head, 0.7 m above the
+    body's COM, then carried 0.051 of the frontal H's 0.069 kg·m²/s RMS of noise) they were
+    −2.9…+5.3 % over seeds 3–8, and with an earlier walker's frontal range of 0.0057 of
+    M·h·√(g·h), about 0.6 of a person's, up to +9.0 %."""
     z, meta = _truth(session, "walk01")
     b, rows, g, jl, fm = noisy_walk
     errs = _wbam_range_errors(z, meta, rows, g)
@@ -373,11 +378,11 @@ def test_treadmill_margins_and_placements_on_the_belt(tmp_path):
     """On the split-belt treadmill (default noise) the margin of stability takes the COM's
     velocity relative to the belt and the placements are taken on the belt: AP margins within
     5 mm of truth_metrics.csv (the same definition on the walker's exact states; measured
-    ≤ 1.1 mm), placement limits and placements within 1 % of stride (issue; measured ≤ 0.94
+    ≤ 1.4 mm), placement limits and placements within 1 % of stride (issue; measured ≤ 0.65
     %), and those truths are the overground walk's (the treadmill walk is the overground walk
     seen from the belt: test_synth). In the lab's frame the AP margin would be off by the
-    belt speed over ω₀ (~0.37 m) and the placements by a stride. Over seeds 3–8 the sagittal
-    limit's errors are −1.15…+0.76 % of stride (36 steps, SD 0.37; one beyond 1 %, seed 5),
+    belt speed over ω₀ (~0.37 m) and the placements by a stride. Over seeds 3–8, on the walker
+    before stop 32's, the sagittal limit's errors were −1.15…+0.76 % of stride (36 steps, SD 0.37; one beyond 1 %, seed 5),
     overground −0.75…+0.64 (12 steps, SD 0.35): the limit's own noise (H at heel strike, the
     plates' weight shift), the same on both; noise-free the treadmill's are −0.39…0."""
     d = write_session(tmp_path, seed=3, treadmill=True, special_trials=False, lab=LabConfig(n_walks=1))
@@ -491,8 +496,8 @@ def test_ior_marker_set_on_the_synthetic_walk(session):
     toe or hand-end marker, which the model builds as midpoints) is tracked by the ``ior``
     model without a session calibration; its whole-body H gives per-cycle sagittal and
     transverse WBAM ranges within 5 % of the truth's (the issue's figure for default noise;
-    measured within 0.4 % and 3.9 %) and frontal ones within 2 % of those from the lab's own
-    marker set (measured within 0.8 %: the IOR trunk's acromions are not in its cluster, so
+    measured within 1.9 % and 3.3 %) and frontal ones within 2 % of those from the lab's own
+    marker set (measured within 1.1 %: the IOR trunk's acromions are not in its cluster, so
     its frame is not carried by it), kinetics at :data:`BODY_CUTOFF_HZ` as in the test above, and the
     momentum balance holds as well as with the lab's own marker set (within 0.1 N·m/kg RMS of
     it)."""

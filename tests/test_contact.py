@@ -114,7 +114,7 @@ def test_treadmill_friction_slides_on_the_belt(tmp_path):
     walk is the overground walk seen from the belt (test_synth), so the friction fit of the
     same walker, noise-free, fits the horizontal force as well on both: the fore–aft fit RMS
     within 4 % of the overground one (the sessions differ only where the lab does: the plates,
-    and the filter on travelling against standing markers; measured −0.5 / −1.7 % left/right).
+    and the filter on travelling against standing markers; measured −1.0 / +0.4 % left/right).
     With the lab's velocities (the stance foot moving at the belt's 1.25 m/s) it was 7–9 % worse."""
     from gaitlab.pipeline import run
     lab = LabConfig(n_walks=1, marker_noise=0.0, plate_noise=0.0, gap_markers=0)

@@ -77,9 +77,9 @@ def test_detected_spatiotemporal_matches_truth(clean):
 
 def test_treadmill_spatiotemporal_on_the_belt(tmp_path):
     """On the split-belt treadmill (default noise) the stance heels give the belt's speed
-    (``treadmill_belt_speed`` within 0.5 % of the walker's 1.25 m/s; measured 0.11 %), and
+    (``treadmill_belt_speed`` within 0.5 % of the walker's 1.25 m/s; measured 0.03 %), and
     walking speed, stride and step length, taken on the belt, equal truth_metrics.csv within
-    0.5 % (issue) in every cycle (measured ≤ 0.22 %): in the lab the heel barely moves from
+    0.5 % (issue) in every cycle (measured ≤ 0.10 %): in the lab the heel barely moves from
     strike to strike, and those figures were ~0. Overground no belt speed is reported
     (the stance heels' speed there is a few mm/s of noise, under GROUND_STILL_M_S)."""
     from gaitlab.events import GROUND_STILL_M_S

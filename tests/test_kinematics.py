@@ -197,11 +197,11 @@ def test_walking_score_under_soft_tissue_falls_back_to_the_regression(tmp_path):
     the Qualisys walk showed: SCoRE over a walk with no functional trial can put a hip far from
     its true centre, and the model then takes the Harrington regression (5 mm from the truth on
     this walker) wherever SCoRE lies more than 30 mm from it. The artefact is built to need
-    both outcomes: 0.01 m/rad on the left, whose SCoRE stays near (13 mm from the truth, kept),
-    0.04 on the right, whose SCoRE does not (130 mm; the model 5 mm). (At 0.02 on both sides,
-    over seeds 1–8, SCoRE was 16–69 mm off and the model 5–29 mm; which hips fell back depended on
-    the walker's gait: a more person-like one, branch s29-solved-gait, kept SCoRE on both of seed
-    5's hips, 17 and 27 mm off, and gives 9 and 110 mm here.) The model is never farther from the
+    both outcomes: 0.01 m/rad on the left, whose SCoRE stays near (11 mm from the truth, kept),
+    0.04 on the right, whose SCoRE does not (108 mm; the model 5 mm). (At 0.02 on both sides,
+    over seeds 1–8, on the walker before stop 32's, SCoRE was 16–69 mm off and the model
+    5–29 mm; which hips fell back depended on the walker's gait: that walker gave 13 and 130 mm
+    here.) The model is never farther from the
     truth than SCoRE is, and never more than 30 mm plus the regression's own error; with no soft
     tissue SCoRE is exact and kept (``test_noise_free_angles_equal_truth``)."""
     import gaitlab
@@ -390,13 +390,13 @@ def test_pelvis_and_foot_frames_carried_by_their_clusters(lab):
     ankle centre, comes from the shank's malleoli and stays as measured): with 0.5 mm white
     marker noise their orientation error is below 0.95 of the landmark frames' about every
     axis. Measured, x/y/z: pelvis 2.60/2.82/1.99 mrad against 2.83/3.57/2.99 (ratios 0.92,
-    0.79, 0.67), left foot 6.35/2.45/2.60 against 9.85/3.04/3.15 (0.64, 0.81, 0.83); the
+    0.79, 0.67), left foot 6.34/2.60/2.75 against 9.87/3.22/3.34 (0.64, 0.81, 0.82); the
     pelvis, hip, ankle and foot-progression angles' noise 3–36 % lower by component (the ankle's
     0.16/0.38/0.53° RMS against 0.19/0.56/0.55°, three noise draws, before the shank's lateral
-    axis was carried too). The thigh and shank are not carried whole: there the long axis
-    from centre to centre (hip to knee, knee to ankle) fixes flexion and abduction better than
-    the cluster's spread does (thigh 1.17/1.49 against 1.61/2.32 mrad); only their lateral
-    direction is (the test below)."""
+    axis was carried too, on the walker before stop 32's). The thigh and shank are not carried
+    whole: there the long axis from centre to centre (hip to knee, knee to ankle) fixes flexion
+    and abduction better than the cluster's spread does (thigh 1.17/1.49 against 1.61/2.32 mrad,
+    on that walker); only their lateral direction is (the test below)."""
     z = _truth(lab, "walk01")
     mk = _noisy_markers(z, 11)
     _, jc = _angles_from_markers(mk)
@@ -415,11 +415,11 @@ def test_limb_frames_take_their_lateral_axis_from_the_cluster(lab):
     cluster) carried by the cluster (:func:`gaitlab.body.cluster_direction`). With 0.5 mm white
     marker noise the rotation error about the long axis is below 0.8 of that of the same frame
     with the lateral direction measured in each frame, and about the other two axes within 1 %
-    of it (the long axis is the same). Measured, left side, about the long axis: thigh 4.83
-    against 7.21 mrad, shank 5.99 against 9.73, upper arm 7.87 against 10.84, forearm 8.96
+    of it (the long axis is the same). Measured, left side, about the long axis: thigh 4.84
+    against 7.20 mrad, shank 5.96 against 9.67, upper arm 7.87 against 10.84, forearm 8.96
     against 12.96; both sides 0.60–0.75, the upper arms' three-marker-and-epicondyles clusters
     the least; the hip, knee and ankle rotation angles' noise 0.30/0.41/0.35° RMS against
-    0.44/0.65/0.55° (three noise draws)."""
+    0.44/0.65/0.55° (three noise draws, on the walker before stop 32's)."""
     from gaitlab.body import _frame
     z = _truth(lab, "walk01")
     mk = _noisy_markers(z, 11)

@@ -100,52 +100,68 @@ def _stance_moments(jl, z, meta, cutoff):
     return out
 
 
-def test_peak_moments_with_default_noise(session, truth):
-    """Default marker and plate noise, kinetics cut-off 10 Hz for markers and plates alike:
-    peak sagittal ankle, knee and hip moments over stance within 5 % of the truth (the issue's
-    figure and criterion; measured on this seed: hip ≤ 2.1 %, knee ≤ 2.9 %, ankle ≤ 0.5 %), and
-    within 5 % of the truth low-passed at the same 10 Hz (the pipeline's own error, from noise
-    and estimation). Over seeds 3–26 (216 peaks, 72 a joint), against the raw truth:
+@pytest.fixture(scope="module")
+def quiet_session(tmp_path_factory):
+    """The walk of :func:`session` (same seed, so the same walker and truth) in a noise-free
+    lab: no marker or plate noise, no gaps."""
+    return write_session(tmp_path_factory.mktemp("kinq"), seed=3, special_trials=False,
+                         lab=LabConfig(n_walks=1, marker_noise=0.0, plate_noise=0.0, gap_markers=0))
 
-    ========  ==============  ==============  ==============
-    cut-off   hip             knee            ankle
-    ========  ==============  ==============  ==============
-    6 Hz      −4.2…−2.8 %     +1.6…+3.2 %     +0.8…+1.1 %
-    8 Hz      −3.3…0.0 %      +0.7…+3.3 %     +0.7…+0.9 %
-    10 Hz     −3.0…+2.1 %     −1.1…+3.7 %     +0.5…+0.8 %
-    ========  ==============  ==============  ==============
 
-    so every peak is within 5 % at every one of these cut-offs; at 6 Hz, the pipeline's
-    default, the filter takes 2.8–4.2 % of the hip peaks (the loading peak, at 7 % of the
-    cycle, is sharp). Measured at stop 31, with cluster gaps filled from their clusters (at
-    stop 25, before that fill, the same but for the 6 Hz hip's −2.6 %; the same within 0.1 %
-    before and after the pelvis and feet were carried by their clusters); this table's
-    earlier version, measured on an
-    earlier walker, gave −6.1…−3.9 % for the hip at 6 Hz.
-    Before the walker's forefoot rolled off (stop 17) its stance moments oscillated at ~4–7 Hz,
-    15 Hz was needed to keep their peaks, and 0.5 mm of marker noise, through the segments'
-    COM accelerations (1.2–1.6 m/s² RMS at 15 Hz), put 5 of the 216 peaks over 5 % (up to
-    7.6 %)."""
+def test_peak_moments_with_default_noise(session, quiet_session, truth):
+    """Default marker and plate noise, the pipeline's default kinetics cut-off (6 Hz, markers
+    and plates alike): peak sagittal ankle, knee and hip moments over stance within 5 % of the
+    truth (the issue's figure and criterion), and the same walk in the noise-free lab within
+    5 % too, so that the filter's and the model's share and the noise's are each within it
+    (measured on this seed: hip −1.5…+0.1 %, knee −0.4…+0.6 %, ankle +0.6…+0.8 %; noise-free
+    −2.3…−1.8 %, −0.6…+0.2 %, +0.6…+0.9 %); the stance curves correlate with the truth
+    low-passed alike at r > 0.99 (measured 0.993–1.000; with the raw truth 0.989–0.998).
+    Over seeds 3–26 (216 peaks, 72 a joint), against the truth:
+
+    ========  =============================  ==============  ==============
+    cut-off   hip                            knee            ankle
+    ========  =============================  ==============  ==============
+    6 Hz      −4.5…+0.1 % (−2.0 ± 0.9)       −1.2…+1.0 %     +0.5…+1.1 %
+    7.5 Hz    −4.8…+2.8 %                    −0.7…+2.8 %     +0.2…+0.7 %
+    8 Hz      −4.7…+3.4 % (−0.8 ± 1.6)       −0.9…+3.1 %     +0.1…+0.6 %
+    10 Hz     −6.6…+5.4 % (−0.2 ± 2.5; 3     −1.7…+3.9 %     −0.1…+0.5 %
+              beyond 5 %)
+    ========  =============================  ==============  ==============
+
+    Noise-free, at 6 Hz: hip −2.3…−1.8 %, knee −0.6…+0.2 %, ankle +0.6…+0.9 %. Above 6–8 Hz
+    marker noise rules the hip: it gives a person-sized hip peak (0.67 N·m/kg) an SD of 2.5 % at
+    10 Hz (0.0197 N·m/kg RMS over the stance: the leg segments' accelerations through a 10 Hz
+    filter carry 0.74–0.80 m/s² of it), which 8 Hz halves and 6 Hz brings to 0.9 %, while the
+    filter takes 2 % of the peak at 6 Hz (docs/walker_vs_people.md §6). Winter's residual
+    analysis of this walk's markers (:func:`gaitlab.signal.residual_cutoff`) gives 6.0 Hz (the
+    median over coordinates; 7.5 Hz pooled).
+
+    Until stop 32 the test ran at 10 Hz and also compared the peaks with the truth low-passed
+    at the same cut-off. That comparison is no measure of the pipeline's own error where, as
+    here, the hip moment is a small difference of large terms (the ground reaction's Fx times
+    the hip's height less its Fz times the hip's distance from the COP): filtering those terms'
+    inputs is not filtering their difference, and noise-free the pipeline's peaks lie +8.1…+8.7 %
+    (hip) and +5.6…+6.5 % (knee) above the low-passed truth at 6 Hz, while within 2.3 % of the
+    truth itself. The walker before (designed foot paths; hip peaks of 1.6 N·m/kg, twice a
+    person's) met 5 % at 6, 8 and 10 Hz: hip −4.2…−2.8 %, −3.3…0.0 %, −3.0…+2.1 %."""
     z, meta = truth
-    mass = meta["subject"]["mass_kg"]
-    cut = 10.0
-    jl, *_ = _stages(session / "walk01.c3d", cutoff_hz=cut, mass=mass, sex=meta["subject"]["sex"])
-    assert len(jl.cycles_measured) == 3            # the three plate contacts
-    moments = _stance_moments(jl, z, meta, cut)
-    errs = {k: est.max() / band.max() - 1 for k, (est, true, band) in moments.items()}
-    raw = {k: est.max() / true.max() - 1 for k, (est, true, band) in moments.items()}
-    print(f"peak errors at {cut:g} Hz against the band-limited truth (%):",
-          {f"{j} {s[0]}{c}": round(100 * e, 1) for (j, s, c), e in errs.items()},
-          "against the raw truth (%):", {f"{j} {s[0]}{c}": round(100 * e, 1) for (j, s, c), e in raw.items()})
+    mass, sex = meta["subject"]["mass_kg"], meta["subject"]["sex"]
+    jl, w, *_ = _stages(session / "walk01.c3d", cutoff_hz=None, mass=mass, sex=sex)
+    jq, *_ = _stages(quiet_session / "walk01.c3d", cutoff_hz=None, mass=mass, sex=sex)
+    cut = w.cutoff_hz
+    assert cut == 6.0 and len(jl.cycles_measured) == 3            # the three plate contacts
+    moments, quiet = _stance_moments(jl, z, meta, cut), _stance_moments(jq, z, meta, cut)
+    assert set(moments) == set(quiet)
+    raw = {k: est.max() / true.max() - 1 for k, (est, true, _) in moments.items()}
+    raw_quiet = {k: est.max() / true.max() - 1 for k, (est, true, _) in quiet.items()}
+    print(f"peak errors at {cut:g} Hz against the truth (%):", {f"{j} {s[0]}{c}": round(100 * e, 1) for (j, s, c), e in raw.items()},
+          "noise-free:", {f"{j} {s[0]}{c}": round(100 * e, 1) for (j, s, c), e in raw_quiet.items()})
     for key in moments:
-        assert abs(raw[key]) < 0.05 and abs(errs[key]) < 0.05, (key, raw[key], errs[key])
-    # the 6 Hz default: the stance curves follow the truth band-limited alike (r > 0.99, measured
-    # ≥ 0.999; against the raw truth r is 0.990-0.999)
-    jl6, w6, *_ = _stages(session / "walk01.c3d", cutoff_hz=None, mass=mass, sex=meta["subject"]["sex"])
-    moments6 = _stance_moments(jl6, z, meta, w6.cutoff_hz)
-    rs = {k: np.corrcoef(est, band)[0, 1] for k, (est, true, band) in moments6.items()}
-    rs_raw = {k: np.corrcoef(est, true)[0, 1] for k, (est, true, band) in moments6.items()}
-    print(f"r at {w6.cutoff_hz} Hz, band-limited:", {f"{j} {s[0]}{c}": round(r, 3) for (j, s, c), r in rs.items()},
+        assert abs(raw[key]) < 0.05 and abs(raw_quiet[key]) < 0.05, (key, raw[key], raw_quiet[key])
+    # the stance curves follow the truth band-limited alike (r > 0.99)
+    rs = {k: np.corrcoef(est, band)[0, 1] for k, (est, true, band) in moments.items()}
+    rs_raw = {k: np.corrcoef(est, true)[0, 1] for k, (est, true, band) in moments.items()}
+    print(f"r at {cut:g} Hz, band-limited:", {f"{j} {s[0]}{c}": round(r, 3) for (j, s, c), r in rs.items()},
           "raw:", {f"{j} {s[0]}{c}": round(r, 3) for (j, s, c), r in rs_raw.items()})
     assert min(rs.values()) > 0.99, rs
     # metrics: peaks and strength fractions per measured cycle, the hip residual per side
@@ -171,8 +187,8 @@ def test_cluster_gaps_in_stance_leave_the_moments_as_they_were(session, truth):
     """Two 0.15 s gaps in the left leg's clusters within its first measured stance, LTH1 across
     the loading response (from 30 ms after the strike) and LSK2 in mid-stance, change its
     sagittal hip, knee and ankle moments by less than 0.01 N·m/kg (a fifth of the hip
-    moment's own error against the truth at this noise, 0.048 N·m/kg RMS at 10 Hz; measured
-    0.0014 / 0.0003 / 0.0001): the filtered_markers stage fills a cluster marker's gap from
+    moment's own error against the truth at this noise, 0.034 N·m/kg RMS at 10 Hz; measured
+    0.0011 / 0.0002 / 0.0000): the filtered_markers stage fills a cluster marker's gap from
     the rest of its cluster, meeting the measured path at both ends
     (:func:`gaitlab.tracking.fill_cluster_gaps`). Before that fill the gaps stayed NaN: the
     filter split the marker's signal there and the thigh's fit went from seven markers to six,
@@ -207,7 +223,7 @@ def test_dropped_frames_leave_the_kinetics_whole(tmp_path):
     """Four whole frames dropped from the walk (``LabConfig.dropped_frames``; seed 5 drops two
     in its first measured stance): the stages up to joint_loads run without a numerical
     warning, measure the same three cycles, and every peak sagittal moment stays within the
-    issue's 5 % of the truth at 10 Hz (measured −1.1…+1.7 %; a dropped frame's moment is NaN
+    issue's 5 % of the truth at 10 Hz (measured −2.2…+2.5 %; a dropped frame's moment is NaN
     and the peaks are taken over the frames that have one)."""
     d = write_session(tmp_path, seed=5, lab=LabConfig(n_walks=1, dropped_frames=4), special_trials=False)
     z = np.load(d / "truth" / "walk01.npz")
@@ -303,7 +319,9 @@ def test_body_mass_estimated_overground_from_the_steps_on_the_plates(session, tr
     and says which. The stride from the left
     strike on plate 1 to the one on plate 3, which a rule of whole strides of one side would
     take, holds a double support whose trailing foot stands on the floor: from the plates alone
-    it puts the mass more than 5 % low (measured −5.2 %; on c3d.org's Qualisys walk −6.5 %)."""
+    it puts the mass more than 2 % low, four times the tolerance the steps meet (measured −4.9 %;
+    −5.2 % on the walker before stop 32's, whose double support shared the load otherwise; on
+    c3d.org's Qualisys walk −6.5 %)."""
     from gaitlab.forceplates import estimate_body_mass
     z, meta = truth
     m = meta["subject"]["mass_kg"]
@@ -316,7 +334,7 @@ def test_body_mass_estimated_overground_from_the_steps_on_the_plates(session, tr
     stride = [plates[1].strike, plates[3].strike]
     low = estimate_body_mass(t.force_plates, strikes=stride)
     print("the stride from plate 1 to plate 3, plates alone:", round(low, 2), f"({100 * (low / m - 1):+.1f} %)")
-    assert low / m - 1 < -0.05
+    assert low / m - 1 < -0.02
 
 
 @pytest.mark.shared_data

@@ -23,8 +23,11 @@ so velocities and accelerations are exact):
    the trunk counter-rotating against the pelvis; each arm swings against its own leg).
 4. Ground reactions from the whole-body dynamics: F = Σ mᵢ(aᵢ + g ẑ) − F_ext, and the moment
    about the COM from dH/dt. They are shared between the feet in double support by the weight
-   shift G(t) (0 at heel strike, 1 at the other foot's toe off; see :func:`_loads`). The net
-   COP and the total free moment are exact. Each foot's COP is its nominal path plus one common
+   shift G(t) (0 at heel strike, 1 at the other foot's toe off; see :func:`_loads`), and a
+   squeeze between them along the line of their COPs points each foot's force as nearly as it
+   can at a point :data:`DS_VP_HEIGHT` above the COM (the leading foot brakes, the trailing one
+   pushes off) without changing the net force, COP or moments. The net COP and the total free
+   moment are exact. Each foot's COP is its nominal path plus one common
    correction δ (reported as ``cop_correction``; small once the pelvis solve has converged).
 5. Segment parameters (:func:`inertia`): de Leva, with the pelvis, trunk, head, forearms and
    feet placed by the pipeline's body-model rules, so the walker is the body the model
