@@ -220,10 +220,6 @@ def cardan(seq: str, a, b, c) -> J.Jet:
     return J.matmul(J.matmul(rot(seq[0], a), rot(seq[1], b)), rot(seq[2], c))
 
 
-def vec(x) -> J.Jet:
-    return J.const(np.asarray(x, float))
-
-
 def apply(R: J.Jet, p: J.Jet, local) -> J.Jet:
     """Point fixed in a segment: p + R @ local (local constant (3,) or (n, 3))."""
     loc = np.broadcast_to(np.asarray(local, float), p.shape)
