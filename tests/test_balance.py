@@ -26,10 +26,11 @@ from gaitlab.tracking import segment_poses
 
 #: markers and plates low-passed at this cut-off for the body's dynamics in the default-noise
 #: tests (``[joint_loads] cutoff_hz``): over seeds 3–8 (36 cycles per plane) the WBAM ranges
-#: come out sagittal −1.0…+0.3 %, transverse −3.9…+2.7 % and frontal −3.1…+3.0 % of the
-#: truth's (see :func:`test_walk_against_truth_with_default_noise`); at 6 Hz the filter cuts
-#: the sagittal ones by 3–4 %
-BODY_CUTOFF_HZ = 10.0
+#: come out sagittal −1.8…+1.1 %, transverse −4.1…+2.5 % and frontal −1.5…+3.8 % of the
+#: truth's, every cycle within #7's 5 %. At 10 Hz (the cut-off until stop 32) the frontal ones
+#: are −0.4…+6.7 % (4 beyond 5 %: noise on a person-sized range errs it upwards), at 6 Hz the
+#: transverse ones −6.0…−0.3 % (5 beyond: the filter takes 3.5–3.7 % noise-free)
+BODY_CUTOFF_HZ = 8.0
 
 
 @pytest.fixture(scope="module")
@@ -226,10 +227,11 @@ def test_limits_and_margins_noise_free_equal_truth_metrics(quiet):
 def test_walk_against_truth_with_default_noise(session, noisy_walk):
     """Default noise, markers and plates low-passed at :data:`BODY_CUTOFF_HZ` for the body's
     dynamics: per-cycle sagittal and transverse WBAM ranges within 5 % of the truth's (issue;
-    measured on this seed −0.8…+1.4 % and −3.4…+1.6 %; over seeds 3–8, 36 cycles, −1.1…+2.8 %
-    and −3.4…+4.8 %; noise-free −1.0…−0.7 % and −1.1…−0.9 %: the filter and the de Leva model;
-    the walker before stop 32's, whose ranges were 2.95 and 1.6–1.8 times a person's, −1.0…+0.3 %
-    and −3.8…+2.7 % over seeds 3–8). Before the trunk, pelvis and foot frames were carried by
+    measured on this seed −1.6…+0.7 % and −4.8…0.0 %; over seeds 3–8, 36 cycles, −1.8…+1.1 %
+    and −4.1…+2.5 %; noise-free −1.4…−1.1 % and −1.8…−1.5 %: the filter and the de Leva model;
+    at 10 Hz, on this seed, −0.8…+1.4 % and −3.4…+1.6 %; the walker before stop 32's, whose
+    ranges were 2.95 and 1.6–1.8 times a person's, −1.0…+0.3 % and −3.8…+2.7 % over seeds 3–8
+    at 10 Hz). Before the trunk, pelvis and foot frames were carried by
     their clusters (:func:`gaitlab.body.cluster_carried`), the limbs' lateral axes likewise
     (:func:`gaitlab.body.cluster_direction`) and the head's origin by the head
     (:func:`gaitlab.body.carried_point`), the noise of the whole-body H (seed 3, against the same
@@ -284,11 +286,11 @@ def test_walk_against_truth_with_default_noise(session, noisy_walk):
 
 def test_frontal_wbam_range_at_default_noise(session, noisy_walk):
     """The issue's 5 % for the per-cycle frontal WBAM ranges at default noise (the sagittal and
-    transverse ones in the test above); measured on this seed +0.1…+2.2 %, noise-free −0.1…0 %.
-    Over seeds 3–8 (36 cycles) it does not hold everywhere: −0.4…+6.7 %, 4 cycles beyond 5 %, on
-    a frontal range of a person's size (0.019 of M·V·h_COM at the Qualisys subject's speed,
-    0.35 of that subject's; test_synth): noise lifts a range's top and drops its bottom, so it
-    errs upwards (mean +3 %). The walker before stop 32's, whose frontal range was 0.050 of
+    transverse ones in the test above); measured on this seed −0.8…+0.6 %, noise-free
+    −0.4…−0.3 %, over seeds 3–8 (36 cycles) −1.5…+3.8 %. At 10 Hz it does not hold everywhere:
+    −0.4…+6.7 % over seeds 3–8, 4 cycles beyond 5 %, on a small frontal range (0.019 of M·V·h_COM
+    at the Qualisys subject's speed, 0.35 of that subject's; test_synth): noise lifts a range's
+    top and drops its bottom, so it errs upwards (mean +3 %). The walker before stop 32's, whose frontal range was 0.050 of
     M·V·h_COM, gave −0.5…+0.4 % on this seed and −3.2…+3.0 % over seeds 3–8. Before the head's
     origin was carried by the head (:func:`gaitlab.body.carried_point`; the head, 0.7 m above the
     body's COM, then carried 0.051 of the frontal H's 0.069 kg·m²/s RMS of noise) they were
@@ -378,7 +380,7 @@ def test_treadmill_margins_and_placements_on_the_belt(tmp_path):
     """On the split-belt treadmill (default noise) the margin of stability takes the COM's
     velocity relative to the belt and the placements are taken on the belt: AP margins within
     5 mm of truth_metrics.csv (the same definition on the walker's exact states; measured
-    ≤ 1.4 mm), placement limits and placements within 1 % of stride (issue; measured ≤ 0.65
+    ≤ 0.8 mm), placement limits and placements within 1 % of stride (issue; measured ≤ 0.35
     %), and those truths are the overground walk's (the treadmill walk is the overground walk
     seen from the belt: test_synth). In the lab's frame the AP margin would be off by the
     belt speed over ω₀ (~0.37 m) and the placements by a stride. Over seeds 3–8, on the walker
@@ -496,8 +498,8 @@ def test_ior_marker_set_on_the_synthetic_walk(session):
     toe or hand-end marker, which the model builds as midpoints) is tracked by the ``ior``
     model without a session calibration; its whole-body H gives per-cycle sagittal and
     transverse WBAM ranges within 5 % of the truth's (the issue's figure for default noise;
-    measured within 1.9 % and 3.3 %) and frontal ones within 2 % of those from the lab's own
-    marker set (measured within 1.1 %: the IOR trunk's acromions are not in its cluster, so
+    measured within 2.1 % and 4.1 %) and frontal ones within 2 % of those from the lab's own
+    marker set (measured within 0.8 %: the IOR trunk's acromions are not in its cluster, so
     its frame is not carried by it), kinetics at :data:`BODY_CUTOFF_HZ` as in the test above, and the
     momentum balance holds as well as with the lab's own marker set (within 0.1 N·m/kg RMS of
     it)."""
