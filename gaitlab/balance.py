@@ -121,10 +121,11 @@ def rcof_peaks(r: np.ndarray, time: np.ndarray, strike: float, off: float) -> tu
 
     Loading: the first 25 % of stance (:data:`RCOF_LOADING_WINDOW`). The RCOF is large for a
     sample or two after Fz crosses the threshold (a small Fz in the denominator); as in the
-    rising-COF method of Chang et al. (2012) the peak counted is the maximum after the curve's first trough, i.e. on its rise: the
-    first local minimum after which the curve rises by at least :data:`RCOF_MIN_RISE` (a
-    heel-strike transient before it is passed over), or, where there is none, the window's
-    first sample if the curve starts rising; NaN where the window holds the transient alone.
+    rising-COF method of Chang et al. (2012) the peak counted is the maximum after the curve's
+    first trough, i.e. on its rise: the first local minimum after which the curve rises by at
+    least :data:`RCOF_MIN_RISE` (a heel-strike transient before it is passed over), or, where
+    there is none, the window's first sample if the curve starts rising; NaN where the window
+    holds the transient alone.
     Push-off: the maximum over the last 40 % of stance (:data:`RCOF_PUSHOFF_WINDOW`). The RCOF
     often rises all the way to toe off, the propulsive shear falling no faster than the load
     (with a shoulder where the other foot strikes), and its peak is then its last sample above
@@ -144,20 +145,22 @@ def rcof_peaks(r: np.ndarray, time: np.ndarray, strike: float, off: float) -> tu
             return float(later_max[troughs[0]])
         return float(x.max()) if d[0] > 0 else np.nan
 
-    T = off - strike
-    load = (time >= strike) & (time <= strike + RCOF_LOADING_WINDOW * T)
-    push = (time >= off - RCOF_PUSHOFF_WINDOW * T) & (time <= off)
-    pushed = r[push][np.isfinite(r[push])]
-    return peak(r[load]), (float(pushed.max()) if pushed.size else np.nan)
+    load = (time >= strike) & (time <= strike + RCOF_LOADING_WINDOW * (off - strike))
+    push = _pushoff_window(r, time, strike, off)
+    return peak(r[load]), (float(push.max()) if push.size else np.nan)
+
+
+def _pushoff_window(r: np.ndarray, time: np.ndarray, strike: float, off: float) -> np.ndarray:
+    """The RCOF samples above the threshold (finite) over one stance's push-off window."""
+    push = r[(time >= off - RCOF_PUSHOFF_WINDOW * (off - strike)) & (time <= off)]
+    return push[np.isfinite(push)]
 
 
 def rcof_pushoff_at_toe_off(r: np.ndarray, time: np.ndarray, strike: float, off: float) -> bool:
-    """Whether one stance's push-off RCOF peak (:func:`rcof_peaks`) is its last sample above
-    the threshold: a curve that rises all the way to toe off."""
-    T = off - strike
-    push = r[(time >= off - RCOF_PUSHOFF_WINDOW * T) & (time <= off)]
-    push = push[np.isfinite(push)]
-    return bool(push.size) and rcof_peaks(r, time, strike, off)[1] == push[-1]
+    """Whether one stance's push-off RCOF peak (:func:`rcof_peaks`, the window's maximum) is its
+    last sample above the threshold: a curve that rises all the way to toe off."""
+    push = _pushoff_window(r, time, strike, off)
+    return bool(push.size) and push[-1] == push.max()
 
 
 # ------------------------------------------------------------------ stability

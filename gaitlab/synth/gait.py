@@ -294,7 +294,6 @@ class _Problem:
         # the late single-support samples before each heel strike (the other foot's push-off)
         late = ((u > 0.5 - FZ_LATE) & (u <= 0.5)) | (u > 1.0 - FZ_LATE)
         self.fz_late = np.flatnonzero(late)
-
         self.m_k = 2 * K + 1
         self.m_p = 2 * len(_ks(Kp, True)) + 1
         self.n_par = 3 * self.m_k + 2 * self.m_p
@@ -361,12 +360,9 @@ class _Problem:
         alpha = {"thigh": -th[2], "shank": -sh[2], "foot": -e[2], "toes": -et[2]}
         return dict(knee_flexion=kn[0], heel=local(ankle, e, geo.heel)[0], mtp=mtp[0], com=com, alpha=alpha)
 
-    def cop_x(self, x, legs) -> np.ndarray:
-        """The sagittal COP (…, n) of the whole body's dynamics (zero moment about it, floor z = 0)."""
-        return self.cop_fz(x, legs)[0]
-
     def cop_fz(self, x, legs):
-        """The sagittal COP (…, n) and the total vertical ground reaction (…, n), N."""
+        """The sagittal COP (…, n) of the whole body's dynamics (zero moment about it, floor
+        z = 0) and the total vertical ground reaction (…, n), N."""
         mx, mz = self.mid(x)
         num, den = -self.up_Hdot_y, 0.0
         for m, c, a in self.up:
@@ -404,7 +400,6 @@ class _Problem:
         r += [0.1 * W_PLANTED * np.minimum(0.0, L["knee_flexion"] - np.deg2rad(KNEE_MIN_DEG))]
         cop, fz = self.cop_fz(x, (L, R))
         r.append(W_COP * (cop - self.cop_target))
-
         if W_FZ:
             rise = fz[..., self.fz_late] - fz[..., self.fz_late - 1]
             r.append(W_FZ * np.maximum(0.0, rise))
