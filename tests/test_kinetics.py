@@ -108,6 +108,12 @@ def quiet_session(tmp_path_factory):
                          lab=LabConfig(n_walks=1, marker_noise=0.0, plate_noise=0.0, gap_markers=0))
 
 
+def _peak_errors(moments):
+    """(joint, side, cycle) → the estimated stance peak's relative error against the truth's,
+    from :func:`_stance_moments` (the estimate's peak over the frames that have a moment)."""
+    return {k: np.nanmax(est) / true.max() - 1 for k, (est, true, _) in moments.items()}
+
+
 def test_peak_moments_with_default_noise(session, quiet_session, truth):
     """Default marker and plate noise, the pipeline's default kinetics cut-off (6 Hz, markers
     and plates alike): peak sagittal ankle, knee and hip moments over stance within 5 % of the
@@ -152,8 +158,7 @@ def test_peak_moments_with_default_noise(session, quiet_session, truth):
     assert cut == 6.0 and len(jl.cycles_measured) == 3            # the three plate contacts
     moments, quiet = _stance_moments(jl, z, meta, cut), _stance_moments(jq, z, meta, cut)
     assert set(moments) == set(quiet)
-    raw = {k: est.max() / true.max() - 1 for k, (est, true, _) in moments.items()}
-    raw_quiet = {k: est.max() / true.max() - 1 for k, (est, true, _) in quiet.items()}
+    raw, raw_quiet = _peak_errors(moments), _peak_errors(quiet)
     print(f"peak errors at {cut:g} Hz against the truth (%):", {f"{j} {s[0]}{c}": round(100 * e, 1) for (j, s, c), e in raw.items()},
           "noise-free:", {f"{j} {s[0]}{c}": round(100 * e, 1) for (j, s, c), e in raw_quiet.items()})
     for key in moments:
@@ -234,7 +239,7 @@ def test_dropped_frames_leave_the_kinetics_whole(tmp_path):
     assert [(s, c) for s, c, *_ in jl.cycles_measured] == [("left", 2), ("left", 3), ("right", 2)]
     moments = _stance_moments(jl, z, meta, 10.0)
     assert any(np.isnan(est).any() for est, _, _ in moments.values())     # a dropped frame in stance
-    errs = {k: np.nanmax(est) / true.max() - 1 for k, (est, true, band) in moments.items()}
+    errs = _peak_errors(moments)
     print("peak errors with dropped frames (%):", {f"{j} {s[0]}{c}": round(100 * e, 1) for (j, s, c), e in errs.items()})
     assert max(abs(e) for e in errs.values()) < 0.05
 

@@ -444,14 +444,15 @@ def test_swing_end_criterion_holds_for_a_real_walker(data):
 _PIG_ANGLE = {"hip": "HipAngles", "knee": "KneeAngles", "ankle": "AnkleAngles"}
 
 
-def _cycle_mean(t, angle, strikes):
-    """Mean (101,) over the whole cycles between consecutive ``strikes`` of ``angle`` (n,) at
-    ``t`` (n,) (NaN where it is not stored throughout one), and how many cycles."""
-    pct = np.linspace(0.0, 100.0, 101)
+def _cycle_mean(t, angle, strikes, percent=np.linspace(0.0, 100.0, 101)):
+    """Mean, at ``percent`` of the cycle (default 0–100 in 101 points), over the whole cycles
+    between consecutive ``strikes`` of ``angle`` (n,) at ``t`` (n,) (NaN where it is not stored
+    throughout one), and how many cycles."""
+    pct = np.asarray(percent, float)
     ok = np.isfinite(angle)
     cycles = [np.interp(a + pct / 100 * (b - a), t[ok], angle[ok]) for a, b in zip(strikes[:-1], strikes[1:])
               if a >= t[0] and b <= t[-1] and ok[(t >= a) & (t <= b)].all()]
-    return (np.mean(cycles, axis=0) if cycles else np.full(101, np.nan)), len(cycles)
+    return (np.mean(cycles, axis=0) if cycles else np.full(pct.size, np.nan)), len(cycles)
 
 
 def _angles_like_peoples(curves: dict, norms: dict) -> dict:
@@ -877,11 +878,8 @@ def _truth_moment_cycles(z, meta, joint: str, side: str, percent: np.ndarray) ->
     """The walker's exact sagittal ``joint`` moment (N·m/kg, internal, in the JCS the pipeline
     reports: extensor and plantarflexor positive), averaged over its whole cycles in the record
     and sampled at ``percent`` of the cycle."""
-    m = truth_joint_moment(z, meta, joint, side)[:, 0]
-    t = z["time"]
-    strikes, _ = _strikes(z, side)
-    cycles = [np.interp(a + percent / 100 * (b - a), t, m) for a, b in zip(strikes[:-1], strikes[1:])]
-    return np.mean(cycles, axis=0)
+    return _cycle_mean(z["time"], truth_joint_moment(z, meta, joint, side)[:, 0],
+                       _strikes(z, side)[0], percent)[0]
 
 
 def test_walker_moments_look_like_walking(overground, schwartz_free):
